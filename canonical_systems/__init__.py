@@ -1,0 +1,1 @@
+"""Canonical optimal-control test problems: the link-velocity models of the VSA paper."""

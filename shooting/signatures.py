@@ -1,0 +1,60 @@
+"""Fixed signatures of the user kernels that describe an MPBVP.
+
+A problem is given by three compiled functions with the signatures below.  All
+arrays are one-dimensional, C-contiguous ``float64``; every function returns an
+``int64`` code, 0 for success and any other value to signal that it could not
+be evaluated (the solver then reports ``USER_KERNEL_ERROR`` or damps the
+Newton step).  Kernels must not raise.
+
+``rhs(arc, t, y, p, c, out)``
+    Right-hand side of arc ``arc`` (0-based): writes dy/dt, shape ``(n,)``,
+    into ``out``.  ``t`` is physical time, ``y`` the state ``(n,)``, ``p`` the
+    unknown constant parameters ``(n_p,)``, ``c`` the fixed problem constants.
+
+``boundary(times, ya, yb, p, c, out)``
+    Two-point boundary residual, ``n_boundary`` values.  ``times`` holds the
+    arc boundaries ``(n_arcs + 1,)`` (so ``times[-1]`` is the final time),
+    ``ya = y(t0)`` and ``yb = y(tf)``.
+
+``interior(k, times, yl, yr, p, c, out)``
+    Residual of interior point ``k`` (1 .. n_arcs - 1) between arc ``k - 1``
+    and arc ``k``: ``interior_sizes[k - 1]`` values written from ``out[0]``.
+    ``yl`` and ``yr`` are the left and right limits y(tau_k-), y(tau_k+).
+
+Decorate your functions with :func:`rhs_kernel`, :func:`boundary_kernel` and
+:func:`interior_kernel`; they compile with the fixed signature (and cache), so
+the solver's kernels, which take them as first-class function arguments,
+compile once per process family and never once per problem.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+from ._jit import njit, types
+
+_vec = types.float64[::1]
+
+RHS_SIGNATURE = types.int64(types.int64, types.float64, _vec, _vec, _vec, _vec)
+BOUNDARY_SIGNATURE = types.int64(_vec, _vec, _vec, _vec, _vec, _vec)
+INTERIOR_SIGNATURE = types.int64(types.int64, _vec, _vec, _vec, _vec, _vec, _vec)
+
+#: numba types of the three user kernels as first-class function arguments.
+RHS_TYPE = types.FunctionType(RHS_SIGNATURE)
+BOUNDARY_TYPE = types.FunctionType(BOUNDARY_SIGNATURE)
+INTERIOR_TYPE = types.FunctionType(INTERIOR_SIGNATURE)
+
+
+def rhs_kernel(function: Callable) -> Callable:
+    """Compile ``function`` as an arc right-hand side ``rhs(arc, t, y, p, c, out)``."""
+    return njit(RHS_SIGNATURE, cache=True)(function)
+
+
+def boundary_kernel(function: Callable) -> Callable:
+    """Compile ``function`` as a boundary residual ``boundary(times, ya, yb, p, c, out)``."""
+    return njit(BOUNDARY_SIGNATURE, cache=True)(function)
+
+
+def interior_kernel(function: Callable) -> Callable:
+    """Compile ``function`` as an interior residual ``interior(k, times, yl, yr, p, c, out)``."""
+    return njit(INTERIOR_SIGNATURE, cache=True)(function)

@@ -1,0 +1,128 @@
+"""The entry point :func:`solve`: orchestration of layout, system and Newton."""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import numpy as np
+import numpy.typing as npt
+
+from .kernels.codes import DESCRIPTIONS, OK
+from .layout import Layout
+from .method import MultipleShooting, NewtonOptions
+from .newton import NewtonOutcome, kernel_status, newton_solve
+from .problem import MPBVP
+from .result import STATUS_MESSAGES, SolveResult, Status
+from .system import ShootingSystem
+
+#: Re-gridding rounds of an adaptive integrator after Newton has converged.
+MAX_REGRID = 4
+
+StepLimit = Callable[[npt.NDArray[np.float64], npt.NDArray[np.float64]], float]
+
+
+def arc_step_limit(layout: Layout) -> StepLimit:
+    """Largest damping factor that shrinks no arc by more than 90 % in one step."""
+    def limit(z: npt.NDArray[np.float64], dz: npt.NDArray[np.float64]) -> float:
+        lengths = np.diff(layout.times(z))
+        dtimes = np.where(layout.time_col >= 0, dz[np.maximum(layout.time_col, 0)], 0.0)
+        dlengths = np.diff(dtimes)
+        shrinking = dlengths < 0
+        if not np.any(shrinking):
+            return 1.0
+        return float(min(1.0, np.min(-0.9 * lengths[shrinking] / dlengths[shrinking])))
+    return limit
+
+
+def converge(system, z: npt.NDArray[np.float64], options: NewtonOptions, step_limit: StepLimit,
+             verbose: int = 0) -> NewtonOutcome:
+    """Newton on a frozen grid, re-gridding an adaptive integrator until the
+    residual also meets the tolerance on a freshly chosen grid.
+
+    ``system`` provides ``residual``, ``jacobian``, ``refresh_grid`` and
+    ``adaptive``.  Iterations and Jacobian counts are summed over rounds.
+    """
+    iterations = jacobians = 0
+    outcome: NewtonOutcome | None = None
+    for _ in range(MAX_REGRID + 1):
+        code = system.refresh_grid(z)
+        if code != OK:
+            return NewtonOutcome(z=z, F=np.full(z.size, np.nan), status=kernel_status(code),
+                                 message=f"choosing the step sequence: {DESCRIPTIONS[code]}",
+                                 iterations=iterations, jacobian_evaluations=jacobians)
+        if outcome is not None:
+            # Converged on the previous grid: check the residual on the new one.
+            code, F = system.residual(z)
+            if code == OK and np.max(np.abs(F)) <= options.tol:
+                outcome.F = F
+                return outcome
+        outcome = newton_solve(system, z, options, step_limit, verbose)
+        iterations += outcome.iterations
+        jacobians += outcome.jacobian_evaluations
+        outcome.iterations, outcome.jacobian_evaluations = iterations, jacobians
+        z = outcome.z
+        if outcome.status != Status.CONVERGED or not system.adaptive:
+            return outcome
+    outcome.status = Status.MAX_ITERATIONS
+    outcome.message = (f"the residual did not settle below tol after {MAX_REGRID} re-gridding "
+                       f"rounds of the adaptive integrator (loosen newton.tol or tighten rtol)")
+    return outcome
+
+
+def build_result(system: ShootingSystem, outcome: NewtonOutcome, started: float) -> SolveResult:
+    """Result object of a finished Newton run (with dense output when converged)."""
+    layout = system.layout
+    z, status, message = outcome.z, outcome.status, outcome.message
+    sol = None
+    if status == Status.CONVERGED:
+        code, sol = system.dense_solution(z)
+        if code != OK:
+            status, message = kernel_status(code), f"dense output: {DESCRIPTIONS[code]}"
+    times = layout.times(z)
+    residual = outcome.residual_norm if np.all(np.isfinite(outcome.F)) else float("nan")
+    return SolveResult(
+        status=status, message=f"{status.name}: {message}. {STATUS_MESSAGES[status]}",
+        times=times, parameters=layout.parameters(z).copy(),
+        node_times=layout.node_times(times), node_values=layout.node_values(z).copy(),
+        sol=sol, residual_norm=residual, iterations=outcome.iterations,
+        jacobian_evaluations=outcome.jacobian_evaluations,
+        function_evaluations=int(system.counter[0]), wall_time=time.perf_counter() - started,
+        segments_per_arc=layout.segments_per_arc)
+
+
+def solve(problem: MPBVP, method: MultipleShooting | None = None) -> SolveResult:
+    """Solve a multi-point boundary value problem by multiple shooting.
+
+    Parameters
+    ----------
+    problem : MPBVP
+        What to solve, including the starting guess.
+    method : MultipleShooting, optional
+        How to solve it (nodes per arc, integrator, Newton options).
+
+    Returns
+    -------
+    SolveResult
+        Never raises for a failed solve: inspect ``status`` and ``message``.
+        A successful result has a residual max-norm at most ``newton.tol``
+        on the final (freshly chosen, for adaptive integrators) grid.
+
+    Raises
+    ------
+    ValueError
+        If the method's options do not fit the problem (e.g. ``nodes`` has
+        the wrong length); the message names the field.
+    """
+    started = time.perf_counter()
+    method = method or MultipleShooting()
+    layout = Layout.build(problem, method.segments_per_arc(problem.n_arcs))
+    system = ShootingSystem(problem, layout, method.integrator)
+    try:
+        z = layout.pack(problem.guess)
+    except ValueError as exc:
+        outcome = NewtonOutcome(z=np.zeros(layout.n_z), F=np.full(layout.n_z, np.nan),
+                                status=Status.INVALID_PROBLEM, message=str(exc))
+        return build_result(system, outcome, started)
+    outcome = converge(system, z, method.newton, arc_step_limit(layout), method.verbose)
+    return build_result(system, outcome, started)

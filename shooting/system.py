@@ -1,0 +1,125 @@
+"""The discretised shooting system: residual, Jacobian, grids, dense output.
+
+:class:`ShootingSystem` owns the arrays the compiled kernels work on and turns
+their integer codes into Python values; it is the only place that calls the
+kernels of :mod:`shooting.kernels.assemble`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+import scipy.sparse as sp
+
+from .kernels import assemble
+from .kernels.codes import OK
+from .layout import Layout
+from .method import AdaptiveRK, Integrator
+from .problem import MPBVP
+from .solution import DenseSolution
+
+
+class ShootingSystem:
+    """Residual map ``F(z)`` of an MPBVP under a layout and an integrator.
+
+    Parameters
+    ----------
+    problem : MPBVP
+    layout : Layout
+    integrator : FixedStepRK or AdaptiveRK
+    """
+
+    def __init__(self, problem: MPBVP, layout: Layout, integrator: Integrator) -> None:
+        self.problem = problem
+        self.layout = layout
+        self.integrator = integrator
+        tab = integrator.butcher
+        self._tableau = (np.ascontiguousarray(tab.A), tab.b, tab.c, bool(tab.fsal))
+        self._error = tab.error
+        self._error_order = int(tab.error_order)
+        self._dense = np.ascontiguousarray(tab.dense)
+        #: Problem constants passed to the kernels; continuation changes them in place.
+        self.constants = problem.constants.copy()
+        self.counter = np.zeros(1, dtype=np.int64)
+        self.grid, self.grid_offsets = self._uniform_grid(
+            getattr(integrator, "steps", 1))
+        self._nnz = layout.nnz_bound()
+
+    @property
+    def adaptive(self) -> bool:
+        """Whether the step sequence is chosen by error control."""
+        return isinstance(self.integrator, AdaptiveRK)
+
+    def _uniform_grid(self, steps: int) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
+        lay = self.layout
+        grid = np.concatenate([np.linspace(a, b, steps + 1)
+                               for a, b in zip(lay.seg_s0, lay.seg_s1)])
+        offsets = np.arange(lay.n_segments + 1, dtype=np.int64) * (steps + 1)
+        return grid, offsets
+
+    def _common(self, z: npt.NDArray[np.float64]) -> tuple:
+        lay = self.layout
+        return (self.problem.rhs, self.problem.boundary, self.problem.interior, z,
+                lay.n_states, lay.n_parameters, lay.p_col, lay.seg_arc, lay.time_col,
+                lay.fixed_times, self.grid, self.grid_offsets, lay.point_row, lay.point_size,
+                self.constants, *self._tableau)
+
+    def residual(self, z: npt.NDArray[np.float64]) -> tuple[int, npt.NDArray[np.float64]]:
+        """Kernel code and residual ``F(z)`` (n_z,) on the current frozen grid."""
+        F = np.empty(self.layout.n_z)
+        code = assemble.evaluate_residual(*self._common(z), F, self.counter)
+        return int(code), F
+
+    def jacobian(self, z: npt.NDArray[np.float64]
+                 ) -> tuple[int, npt.NDArray[np.float64], sp.csc_matrix | None]:
+        """Kernel code, residual and sparse Jacobian (n_z, n_z) at ``z``."""
+        n_z = self.layout.n_z
+        F = np.empty(n_z)
+        rows = np.empty(self._nnz, dtype=np.int64)
+        cols = np.empty(self._nnz, dtype=np.int64)
+        vals = np.empty(self._nnz)
+        code, nnz = assemble.evaluate_jacobian(*self._common(z), F, rows, cols, vals,
+                                               self.counter)
+        if code != OK:
+            return int(code), F, None
+        J = sp.csc_matrix((vals[:nnz], (rows[:nnz], cols[:nnz])), shape=(n_z, n_z))
+        return OK, F, J
+
+    def refresh_grid(self, z: npt.NDArray[np.float64]) -> int:
+        """Choose new adaptive step sequences from the node values in ``z``.
+
+        Does nothing for a fixed-step integrator.  Returns a kernel code; on
+        failure the previous grid is kept.
+        """
+        if not self.adaptive:
+            return OK
+        lay = self.layout
+        tab = self._tableau
+        grid = np.empty(self.integrator.max_steps + lay.n_segments)
+        offsets = np.empty(lay.n_segments + 1, dtype=np.int64)
+        code = assemble.select_grids(
+            self.problem.rhs, z, lay.n_states, lay.n_parameters, lay.p_col, lay.seg_arc,
+            lay.time_col, lay.fixed_times, lay.seg_s0, lay.seg_s1, self.constants,
+            tab[0], tab[1], tab[2], tab[3], self._error, self._error_order,
+            float(self.integrator.rtol), float(self.integrator.atol), grid, offsets,
+            self.counter)
+        if code == OK:
+            self.grid = grid[:offsets[-1]].copy()
+            self.grid_offsets = offsets
+        return int(code)
+
+    def dense_solution(self, z: npt.NDArray[np.float64]) -> tuple[int, DenseSolution | None]:
+        """Dense output of the trajectory encoded in ``z`` on the current grid."""
+        lay = self.layout
+        n_steps = self.grid.size - lay.n_segments
+        t_start = np.empty(n_steps)
+        t_step = np.empty(n_steps)
+        y_start = np.empty((n_steps, lay.n_states))
+        Q = np.empty((n_steps, lay.n_states, self._dense.shape[1]))
+        code = assemble.record_dense(
+            self.problem.rhs, z, lay.n_states, lay.n_parameters, lay.p_col, lay.seg_arc,
+            lay.time_col, lay.fixed_times, self.grid, self.grid_offsets, self.constants,
+            *self._tableau, self._dense, t_start, t_step, y_start, Q, self.counter)
+        if code != OK:
+            return int(code), None
+        return OK, DenseSolution(t_start, t_step, y_start, Q, lay.times(z))
