@@ -40,12 +40,13 @@ from types import MappingProxyType
 import numpy as np
 import numpy.typing as npt
 
+from .parameters import PARAMETERS, ParameterError
+
 __all__ = [
     "CASES",
     "STATE_NAMES",
     "LinearModel",
     "adjoint_rhs",
-    "default_parameters",
     "hamiltonian",
     "linear_model",
     "positive_scalar",
@@ -76,42 +77,11 @@ _REQUIRED: Mapping[str, tuple[str, ...]] = MappingProxyType(
     }
 )
 
-#: Keys a parameter mapping may hold.  ``umax`` and ``tf`` belong to the
-#: optimal-control problem, not to the model; they are accepted and ignored.
-_KNOWN_KEYS: frozenset[str] = frozenset({"M", "B", "KJ", "KP", "KD", "umax", "tf"})
-
-_DEFAULTS: Mapping[str, float] = MappingProxyType(
-    {"M": 0.5, "KJ": 50.0, "B": 0.05, "KP": 5.0e4, "KD": 100.0, "umax": 1.0, "tf": 1.0}
-)
-#: In case B, ``KP`` is a velocity-loop gain (N m s), not a position gain.
-_DEFAULT_KP_CASE_B: float = 5.0
-
 
 def _check_case(case: str) -> str:
     if case not in CASES:
-        raise ValueError(f"unknown case {case!r}: expected one of {', '.join(CASES)}")
+        raise ParameterError(f"unknown case {case!r}: expected one of {', '.join(CASES)}")
     return case
-
-
-def default_parameters(case: str) -> dict[str, float]:
-    """Default parameters of a case (SI units, radians).
-
-    Parameters
-    ----------
-    case : {"A", "B", "C", "D"}
-        The model.
-
-    Returns
-    -------
-    dict
-        ``M`` = 0.5 kg m^2, ``KJ`` = 50 N m/rad, ``B`` = 0.05 kg m^2,
-        ``KP`` = 5e4 N m/rad (5 N m s in case B), ``KD`` = 100 N m s/rad,
-        ``umax`` = 1 rad/s, ``tf`` = 1 s.  A fresh dict on every call.
-    """
-    params = dict(_DEFAULTS)
-    if _check_case(case) == "B":
-        params["KP"] = _DEFAULT_KP_CASE_B
-    return params
 
 
 def positive_scalar(name: str, value: object) -> float:
@@ -131,16 +101,16 @@ def positive_scalar(name: str, value: object) -> float:
 
     Raises
     ------
-    ValueError
-        If ``value`` is not a real number, not finite or not > 0; the message
-        names ``name``.
+    ParameterError
+        (a ``ValueError``) If ``value`` is not a real number, not finite or
+        not > 0; the message names ``name``.
     """
     try:
         number = float(value)
     except (TypeError, ValueError):
-        raise ValueError(f"{name!r} must be a number, got {value!r}") from None
+        raise ParameterError(f"{name!r} must be a number, got {value!r}") from None
     if not math.isfinite(number) or number <= 0.0:
-        raise ValueError(f"{name!r} must be finite and > 0, got {number!r}")
+        raise ParameterError(f"{name!r} must be finite and > 0, got {number!r}")
     return number
 
 
@@ -154,7 +124,10 @@ def validated_parameters(case: str, params: Mapping[str, float]) -> dict[str, fl
     params : mapping of str to float
         Must hold every parameter the case uses (A: ``M``, ``KJ``; B: also
         ``B``, ``KP``; C, D: also ``KD``), each finite and strictly positive.
-        Other known keys (``B``, ``KP``, ``KD``, ``umax``, ``tf``) are ignored.
+        Any other key of :data:`canonical_systems.parameters.PARAMETERS`
+        (``umax``, ``tf``, ``phi_max``, ...) is ignored, so a parameter set
+        read with :func:`canonical_systems.parameters.resolve_parameters` can
+        be passed as it is.
 
     Returns
     -------
@@ -163,21 +136,22 @@ def validated_parameters(case: str, params: Mapping[str, float]) -> dict[str, fl
 
     Raises
     ------
-    ValueError
-        Unknown case, unknown key, or a missing, non-numeric, non-finite or
-        non-positive required parameter; the message names it.
+    ParameterError
+        (a ``ValueError``) Unknown case, unknown key, or a missing,
+        non-numeric, non-finite or non-positive required parameter; the
+        message names it.
     """
     _check_case(case)
-    unknown = sorted(set(params) - _KNOWN_KEYS)
+    unknown = sorted(set(params) - set(PARAMETERS))
     if unknown:
-        raise ValueError(
+        raise ParameterError(
             f"unknown parameter(s) {', '.join(map(repr, unknown))}: "
-            f"expected keys among {', '.join(sorted(_KNOWN_KEYS))}"
+            f"expected keys among {', '.join(PARAMETERS)}"
         )
     checked = {}
     for name in _REQUIRED[case]:
         if name not in params:
-            raise ValueError(f"case {case} needs parameter {name!r}")
+            raise ParameterError(f"case {case} needs parameter {name!r}")
         checked[name] = positive_scalar(name, params[name])
     return checked
 
@@ -256,8 +230,8 @@ def linear_model(case: str, params: Mapping[str, float]) -> LinearModel:
 
     Raises
     ------
-    ValueError
-        As :func:`validated_parameters`.
+    ParameterError
+        (a ``ValueError``) As :func:`validated_parameters`.
     """
     p = validated_parameters(case, params)
     A, b = _system_matrices(case, p)

@@ -45,6 +45,7 @@ from scipy.optimize import brentq
 from .linear_models import LinearModel, positive_scalar
 
 __all__ = [
+    "N_SAMPLES",
     "NumericSwitchingFunction",
     "find_zeros",
     "first_arc_sign",
@@ -83,13 +84,15 @@ def find_zeros(
     t0, t1 : float
         The interval, ``t0 < t1`` (s).
     n_samples : int, optional
-        Number of samples; zeros closer together than ``(t1 - t0) /
-        n_samples``, and zeros of even multiplicity, are not resolved.
+        Number of samples.  Zeros closer together than the spacing
+        ``(t1 - t0) / n_samples``, zeros within one spacing of ``t1`` and
+        zeros of even multiplicity are not resolved.
 
     Returns
     -------
     ndarray, shape (k,)
-        The zeros in ``(t0, t1)``, increasing, accurate to about 1e-14 s.
+        The zeros in ``(t0, t1)``, increasing, to ``1e-15 + 4 eps |t|`` (s)
+        in the argument.
     """
     t = np.linspace(t0, t1, n_samples, endpoint=False)
     sign = np.sign(func(t))

@@ -21,7 +21,8 @@ from canonical_systems.analytic import (
     switching_function_analytic,
     switching_times_analytic,
 )
-from canonical_systems.linear_models import default_parameters, linear_model
+from canonical_systems.linear_models import linear_model
+from canonical_systems.parameters import default_parameters
 from canonical_systems.switching_integral import (
     find_zeros,
     first_arc_sign,
@@ -31,7 +32,7 @@ from canonical_systems.switching_integral import (
 )
 
 UMAX = 1.0
-OMEGA = 10.0  # sqrt(KJ / M) with the defaults
+OMEGA = np.sqrt(default_parameters("A")["KJ"] / default_parameters("A")["M"])  # 10 rad/s
 SIGMA_RTOL = 1e-10
 
 #: Motor loops of case C: defaults (critically damped, KD^2 = 4 KP B exactly),

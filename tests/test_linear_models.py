@@ -14,11 +14,11 @@ from canonical_systems.linear_models import (
     CASES,
     STATE_NAMES,
     adjoint_rhs,
-    default_parameters,
     hamiltonian,
     linear_model,
     switching_function,
 )
+from canonical_systems.parameters import ParameterError, default_parameters
 
 N_POINTS = 5
 STEP = 1.0  # exact for a bilinear H; large steps keep the rounding error small
@@ -100,14 +100,23 @@ def test_case_a_needs_only_link_parameters():
     np.testing.assert_array_equal(model.b, [1.0, 0.0, 0.0])
 
 
-def test_default_kp_of_case_b_is_the_velocity_loop_gain():
-    assert default_parameters("B")["KP"] == 5.0
-    assert default_parameters("C")["KP"] == 5.0e4
+USED_PARAMETERS = {
+    "A": {"M", "KJ"},
+    "B": {"M", "KJ", "B", "KP"},
+    "C": {"M", "KJ", "B", "KP", "KD"},
+    "D": {"M", "KJ", "B", "KP", "KD"},
+}
+
+
+@pytest.mark.parametrize(("case", "dynamics"), [("A", "A"), ("B", "B"), ("C", "C"), ("D", "D"), ("E", "D")])
+def test_default_parameter_files_build_models(case, dynamics):
+    # the files also hold umax, tf (and phi_max for case E, whose dynamics are D's)
+    assert set(linear_model(dynamics, default_parameters(case)).params) == USED_PARAMETERS[dynamics]
 
 
 @pytest.mark.parametrize("case", ["E", "a", ""])
 def test_unknown_case_is_named(case):
-    with pytest.raises(ValueError, match=f"unknown case {case!r}"):
+    with pytest.raises(ParameterError, match=f"unknown case {case!r}"):
         linear_model(case, default_parameters("C"))
 
 
@@ -131,7 +140,7 @@ def test_invalid_parameter_is_named(case, field, value):
         del params[field]
     else:
         params[field] = value
-    with pytest.raises(ValueError, match=f"'{field}'"):
+    with pytest.raises(ParameterError, match=f"'{field}'"):
         linear_model(case, params)
 
 
@@ -142,7 +151,7 @@ def test_parameters_unused_by_a_case_are_not_checked():
 
 
 def test_unknown_parameter_key_is_named():
-    with pytest.raises(ValueError, match="'Kj'"):
+    with pytest.raises(ParameterError, match="'Kj'"):
         linear_model("A", {"M": 0.5, "KJ": 50.0, "Kj": 1.0})
 
 
