@@ -72,7 +72,7 @@ def summarize(solution: Any) -> dict[str, Any]:
         "params": dict(solution.params),
         "newton_iterations": result.iterations,
         "residual_norm": result.residual_norm,
-        "wall_time_s": result.wall_time,
+        "wall_time_s": solution.wall_time,
     }
 
 
@@ -86,7 +86,7 @@ def _human_summary(solution: Any) -> str:
     arcs = ", ".join(f"[{entry:.9g}, {exit_:.9g}]" for entry, exit_ in solution.boundary_arcs)
     return "\n".join(
         [
-            f"case {solution.case}: {result.status_name}: {result.message}",
+            f"case {solution.case}: {result.message}",
             f"  objective qdot(tf) = {solution.objective:.10g} rad/s",
             f"  switching times [s]: {times(solution.switching_times)}",
             f"  contact points [s]:  {times(solution.contact_points)}",

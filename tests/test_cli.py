@@ -36,7 +36,7 @@ class FakeResult:
     status: int = 0
     status_name: str = "CONVERGED"
     success: bool = True
-    message: str = "Newton converged"
+    message: str = "CONVERGED: Newton converged"
     iterations: int = 4
     residual_norm: float = 1e-12
     wall_time: float = 0.25
@@ -53,6 +53,7 @@ class FakeCaseSolution:
     switching_times: list = field(default_factory=lambda: [0.2, 0.5])
     contact_points: list = field(default_factory=lambda: [0.7])
     boundary_arcs: list = field(default_factory=lambda: [(0.8, 0.9)])
+    wall_time: float = 0.25
 
     def trajectory(self, n_points: int = 2001) -> dict[str, np.ndarray]:
         t = np.linspace(0.0, self.params["tf"], n_points)

@@ -1,0 +1,276 @@
+"""Linear bang-bang optimal control problems as MPBVPs for :mod:`shooting`.
+
+A :class:`BangBangStructure` fixes the control sign of every arc and the kind
+of every interior point (switch or contact point of the deflection
+constraint).  :func:`bang_bang_problem` turns a linear model, a structure and
+guessed times into an :class:`shooting.MPBVP` whose starting guess is exact
+for those times (states propagated forward and adjoints backward by matrix
+exponentials).  :func:`check_pontryagin` verifies a converged solution
+against the necessary conditions: sign of the switching function on every
+arc, constancy of the Hamiltonian, the state constraint and the multipliers.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from scipy.linalg import expm
+
+import shooting as sh
+
+from .bang_bang_kernels import canonical_boundary, canonical_interior, canonical_rhs
+from .linear_models import LinearModel
+
+
+@dataclass(frozen=True)
+class DeflectionConstraint:
+    """State constraint ``|g^T x| <= phi_max`` (order 2: ``g^T b = 0``).
+
+    Attributes
+    ----------
+    g : ndarray, shape (n,)
+        Gradient of the deflection ``theta - q`` with respect to the state.
+    phi_max : float
+        Bound (rad), > 0.
+    """
+
+    g: npt.NDArray[np.float64]
+    phi_max: float
+
+
+@dataclass(frozen=True)
+class BangBangStructure:
+    """Arc structure of a bang-bang solution.
+
+    Attributes
+    ----------
+    signs : tuple of int, length n_arcs
+        Control sign (+1 or -1) on each arc: ``u = sign * umax``.
+    kinds : tuple of int, length n_arcs - 1
+        Each interior point: 0 switch, +1 contact with ``g^T x = phi_max``,
+        -1 contact with ``g^T x = -phi_max``.
+    """
+
+    signs: tuple[int, ...]
+    kinds: tuple[int, ...] = ()
+
+    def __post_init__(self) -> None:
+        if len(self.kinds) != len(self.signs) - 1:
+            raise ValueError("kinds must have one entry per interior point")
+        for k, kind in enumerate(self.kinds):
+            same = self.signs[k] == self.signs[k + 1]
+            if kind == 0 and same:
+                raise ValueError(f"interior point {k + 1} is a switch but the sign does not change")
+
+    @classmethod
+    def alternating(cls, first_sign: int, n_arcs: int) -> "BangBangStructure":
+        """Pure switching structure starting with ``first_sign``."""
+        return cls(tuple(int(first_sign * (-1) ** k) for k in range(n_arcs)),
+                   (0,) * (n_arcs - 1))
+
+    @property
+    def n_arcs(self) -> int:
+        return len(self.signs)
+
+    @property
+    def n_contacts(self) -> int:
+        return sum(1 for kind in self.kinds if kind != 0)
+
+    def interior_sizes(self, n: int) -> tuple[int, ...]:
+        """Conditions per interior point: 2n + 1 (switch), 2n + 2 (contact)."""
+        return tuple(2 * n + 1 if kind == 0 else 2 * n + 2 for kind in self.kinds)
+
+
+def pack_constants(model: LinearModel, umax: float, structure: BangBangStructure,
+                   constraint: DeflectionConstraint | None = None) -> npt.NDArray[np.float64]:
+    """Constants ``c`` of the kernels (layout in :mod:`.bang_bang_kernels`)."""
+    n = model.n_states
+    w = np.zeros(n)
+    w[-1] = 1.0
+    g = np.zeros(n) if constraint is None else np.asarray(constraint.g, dtype=float)
+    phi = 0.0 if constraint is None else constraint.phi_max
+    return np.concatenate([[n, umax, structure.n_arcs], structure.signs, structure.kinds,
+                           model.A.ravel(), model.b, w, g, [phi]]).astype(np.float64)
+
+
+def _propagators(model: LinearModel, umax: float, sign: int, duration: float):
+    """Exact one-arc maps of ``[x, u]`` forward and ``lam`` backward."""
+    n = model.n_states
+    aug = np.zeros((n + 1, n + 1))
+    aug[:n, :n] = model.A
+    aug[:n, n] = model.b * umax * sign
+    return expm(aug * duration), expm(model.A.T * duration)
+
+
+def exact_guess(model: LinearModel, umax: float, times: npt.NDArray[np.float64],
+                structure: BangBangStructure, mu: npt.ArrayLike = ()):
+    """State guess ``y(t, arc)`` exact for the given arc boundaries.
+
+    States start at zero and follow the bang-bang control; adjoints end at
+    ``e_n`` and run backwards, jumping by ``-mu s g`` across contact points
+    (contact multipliers ``mu``).  Newton then only has to move the times.
+    """
+    n = model.n_states
+    n_arcs = structure.n_arcs
+    x_start = np.zeros((n_arcs, n))
+    lam_end = np.zeros((n_arcs, n))
+    lam_end[-1, -1] = 1.0
+    x = np.zeros(n)
+    for k in range(n_arcs):
+        x_start[k] = x
+        forward, _ = _propagators(model, umax, structure.signs[k], times[k + 1] - times[k])
+        x = (forward @ np.append(x, 1.0))[:n]
+    return _ArcGuess(model, umax, np.asarray(times, dtype=float), structure, x_start, lam_end)
+
+
+@dataclass(frozen=True)
+class _ArcGuess:
+    model: LinearModel
+    umax: float
+    times: npt.NDArray[np.float64]
+    structure: BangBangStructure
+    x_start: npt.NDArray[np.float64]
+    lam_end: npt.NDArray[np.float64]
+
+    def __call__(self, t: float, arc: int) -> npt.NDArray[np.float64]:
+        n = self.model.n_states
+        forward, _ = _propagators(self.model, self.umax, self.structure.signs[arc],
+                                  t - self.times[arc])
+        x = (forward @ np.append(self.x_start[arc], 1.0))[:n]
+        # Adjoints are independent of the states: integrate backward from tf
+        # through all later arcs (no jumps in the pure switching case).
+        lam = np.zeros(n)
+        lam[-1] = 1.0
+        lam = expm(self.model.A.T * (self.times[-1] - t)) @ lam
+        return np.concatenate([x, lam])
+
+
+def bang_bang_problem(model: LinearModel, umax: float, tf: float,
+                      structure: BangBangStructure, times_guess: npt.ArrayLike,
+                      constraint: DeflectionConstraint | None = None,
+                      state_guess: sh.problem.StateGuess | None = None,
+                      mu_guess: npt.ArrayLike = ()) -> sh.MPBVP:
+    """The MPBVP of a linear case with a fixed arc structure.
+
+    Parameters
+    ----------
+    model : LinearModel
+        ``x' = A x + b u``, n states.
+    umax : float
+        Control bound (rad/s).
+    tf : float
+        Final time (s).
+    structure : BangBangStructure
+        Control signs and interior-point kinds.
+    times_guess : array_like, shape (n_arcs + 1,)
+        Guessed arc boundaries, ``0 < ... < tf``.
+    constraint : DeflectionConstraint, optional
+        Required when the structure has contact points.
+    state_guess : callable or ndarray, optional
+        Canonical-state guess (default: :func:`exact_guess` for the times).
+    mu_guess : array_like, shape (n_contacts,)
+        Guessed contact multipliers.
+
+    Returns
+    -------
+    shooting.MPBVP
+        Canonical state ``[x, lam]`` (2n,), unknown times and multipliers.
+    """
+    if structure.n_contacts and constraint is None:
+        raise ValueError("a structure with contact points needs a constraint")
+    times = np.asarray(times_guess, dtype=float)
+    mu = np.asarray(mu_guess, dtype=float)
+    if mu.size != structure.n_contacts:
+        mu = np.ones(structure.n_contacts)
+    guess_y = exact_guess(model, umax, times, structure) if state_guess is None else state_guess
+    n = model.n_states
+    names = tuple(model.state_names) + tuple(f"lambda{i + 1}" for i in range(n))
+    return sh.MPBVP(
+        rhs=canonical_rhs, boundary=canonical_boundary, interior=canonical_interior,
+        n_states=2 * n, n_arcs=structure.n_arcs, n_boundary=2 * n,
+        interior_sizes=structure.interior_sizes(n), t0=0.0, tf=float(tf),
+        n_parameters=structure.n_contacts,
+        constants=pack_constants(model, umax, structure, constraint),
+        guess=sh.Guess(times=times, y=guess_y, parameters=mu), state_names=names)
+
+
+@dataclass(frozen=True)
+class PontryaginCheck:
+    """Necessary conditions evaluated on a dense grid.
+
+    Attributes
+    ----------
+    ok : bool
+        All checks passed.
+    message : str
+        The first violated condition, or a summary.
+    worst_sign : float
+        ``min over arcs of sign_k * sigma(t) / max|sigma|`` (>= -tol when
+        the switching function agrees with the control everywhere).
+    hamiltonian_spread : float
+        ``(max H - min H) / max |H|`` over the grid (H is constant for an
+        autonomous problem, jumps included).
+    max_violation : float
+        ``max(|g^T x| - phi_max)`` (rad), or 0 without constraint.
+    """
+
+    ok: bool
+    message: str
+    worst_sign: float
+    hamiltonian_spread: float
+    max_violation: float
+
+
+def check_pontryagin(model: LinearModel, umax: float, structure: BangBangStructure,
+                     result: sh.SolveResult, constraint: DeflectionConstraint | None = None,
+                     n_points: int = 4001, sign_tol: float = 1e-7,
+                     hamiltonian_tol: float = 1e-6, constraint_tol: float = 1e-9
+                     ) -> PontryaginCheck:
+    """Verify a converged solution against Pontryagin's conditions.
+
+    The switching function is sampled strictly inside every arc (where the
+    maximum principle demands ``sign_k * sigma >= 0``); exact zeros at the
+    switching points are excluded by construction of the samples.
+    """
+    n = model.n_states
+    times = result.times
+    worst = np.inf
+    h_values = []
+    sigma_scale = 0.0
+    samples = []
+    for k in range(structure.n_arcs):
+        a, b = times[k], times[k + 1]
+        m = max(8, int(n_points * (b - a) / (times[-1] - times[0])))
+        t = a + (b - a) * (np.arange(m) + 0.5) / m
+        y = result.sol(t)
+        sigma = model.b @ y[n:]
+        u = umax * structure.signs[k]
+        h_values.append(np.einsum("in,in->n", y[n:], model.A @ y[:n] + model.b[:, None] * u))
+        samples.append((structure.signs[k], sigma))
+        sigma_scale = max(sigma_scale, np.max(np.abs(sigma)))
+    for sign, sigma in samples:
+        worst = min(worst, float(np.min(sign * sigma)) / max(sigma_scale, 1e-300))
+    h_all = np.concatenate(h_values)
+    spread = float((h_all.max() - h_all.min()) / max(np.max(np.abs(h_all)), 1e-300))
+    violation = 0.0
+    if constraint is not None:
+        t = np.linspace(times[0], times[-1], n_points)
+        deflection = constraint.g @ result.sol(t)[:n]
+        violation = float(np.max(np.abs(deflection)) - constraint.phi_max)
+    problems = []
+    if worst < -sign_tol:
+        problems.append(f"the switching function disagrees in sign with the control "
+                        f"(worst scaled value {worst:.2e})")
+    if spread > hamiltonian_tol:
+        problems.append(f"the Hamiltonian is not constant (relative spread {spread:.2e})")
+    if violation > constraint_tol:
+        problems.append(f"the deflection constraint is violated by {violation:.2e} rad")
+    if np.any(result.parameters < 0):
+        problems.append(f"a contact multiplier is negative ({result.parameters})")
+    ok = not problems
+    message = "; ".join(problems) if problems else (
+        f"sign margin {worst:.2e}, Hamiltonian spread {spread:.2e}, "
+        f"constraint margin {-violation:.2e} rad")
+    return PontryaginCheck(ok, message, worst, spread, violation)

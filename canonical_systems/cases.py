@@ -1,0 +1,270 @@
+"""The paper's cases as library calls: ``solve_case`` and friends.
+
+Cases A–D (Table 2) are linear bang-bang problems.  Their multiple-shooting
+solution starts from the analytic case-A solution (switching times
+``tf - k pi / omega``) and follows a homotopy to the requested model: in the
+motor bandwidth (gains scaled up by a factor that shrinks to 1) and in the
+joint-torque feedback gain (0 to 1, case D).  The homotopy is a
+:func:`shooting.natural_continuation` in ``h`` from 0 to 1 whose first step is
+the whole range; it halves the step only where Newton needs it.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+import numpy.typing as npt
+
+import shooting as sh
+import shooting.progress
+
+from .analytic import switching_times_analytic
+from .bang_bang import BangBangStructure, PontryaginCheck
+from .linear_models import LinearModel, linear_model
+from .parameters import ParameterError, validate_parameters
+from .structure import StructuredSolution, solve_structure
+
+#: Gain scaling at the start (h = 0) of the bandwidth homotopy: KP and KD of
+#: the PD motor loop (cases C, D) by BANDWIDTH**2 and BANDWIDTH (the motor's
+#: natural frequency times BANDWIDTH, same damping), KP of the PT1 loop
+#: (case B) by BANDWIDTH**2.
+BANDWIDTH = 2.0
+
+_LINEAR_CASES = ("A", "B", "C", "D")
+
+
+@dataclass(frozen=True)
+class CaseSolution:
+    """A solved case: the generic result plus its robot meaning.
+
+    Attributes
+    ----------
+    case : str
+        Case letter.
+    params : dict
+        All parameter values used (SI units, radians).
+    model : LinearModel
+        The linear model (cases A–E).
+    structure : BangBangStructure
+        Control sign per arc and kind of every interior point.
+    result : shooting.SolveResult
+        The multiple-shooting result; ``result.success`` is False whenever
+        Pontryagin's conditions failed on the converged trajectory.
+    check : PontryaginCheck or None
+        The necessary conditions evaluated on the solution.
+    homotopy_steps : int
+        Continuation steps taken from the analytic case-A solution.
+    wall_time : float
+        Seconds for the whole case solve (homotopy included).
+    """
+
+    case: str
+    params: dict[str, Any]
+    model: LinearModel
+    structure: BangBangStructure
+    result: sh.SolveResult
+    check: PontryaginCheck | None
+    homotopy_steps: int = 0
+    wall_time: float = 0.0
+    boundary_arcs: list[tuple[float, float]] = field(default_factory=list)
+
+    @property
+    def objective(self) -> float:
+        """Final link speed ``qdot(tf)`` (rad/s); NaN without a solution."""
+        if self.result.sol is None:
+            return float("nan")
+        return float(self.result.sol(self.result.final_time)[self.model.n_states - 1])
+
+    @property
+    def switching_times(self) -> list[float]:
+        """Times where the control switches (s)."""
+        return [float(t) for t, kind in zip(self.result.switching_times, self.structure.kinds)
+                if kind == 0]
+
+    @property
+    def contact_points(self) -> list[float]:
+        """Contact (touch) points of the deflection constraint (s)."""
+        return [float(t) for t, kind in zip(self.result.switching_times, self.structure.kinds)
+                if kind != 0]
+
+    def control(self, t: npt.ArrayLike) -> npt.NDArray[np.float64]:
+        """Optimal control ``theta_dot_d(t)`` (rad/s), right-continuous."""
+        t = np.asarray(t, dtype=float)
+        arc = np.clip(np.searchsorted(self.result.times, t, side="right") - 1, 0,
+                      self.structure.n_arcs - 1)
+        return self.params["umax"] * np.asarray(self.structure.signs, dtype=float)[arc]
+
+    def trajectory(self, n_points: int = 2001) -> dict[str, npt.NDArray[np.float64]]:
+        """States, adjoints, control and switching function on a fine grid.
+
+        Returns
+        -------
+        dict of str to ndarray, each (m,)
+            ``t`` [s], the state names, ``lambda1..n``, ``u`` [rad/s] and
+            ``sigma`` (switching function).  The grid is uniform with the arc
+            boundaries added.
+        """
+        if self.result.sol is None:
+            raise ValueError("no trajectory: the solve did not converge")
+        t = np.union1d(np.linspace(0.0, self.result.final_time, n_points), self.result.times)
+        y = self.result.sol(t)
+        n = self.model.n_states
+        columns = {"t": t}
+        for name, row in zip(self.model.state_names, y[:n]):
+            columns[name] = row
+        for i, row in enumerate(y[n:]):
+            columns[f"lambda{i + 1}"] = row
+        columns["u"] = self.control(t)
+        columns["sigma"] = self.model.b @ y[n:]
+        return columns
+
+
+def homotopy_model(case: str, params: Mapping[str, float], h: float) -> LinearModel:
+    """Model on the homotopy path: ``h = 0`` a stiffer motor without joint
+    torque feedback, ``h = 1`` the requested case."""
+    scale = BANDWIDTH ** (1.0 - h)
+    p = dict(params)
+    if case == "A":
+        return linear_model("A", p)
+    p["KP"] = params["KP"] * scale ** 2
+    if case == "B":
+        return linear_model("B", p)
+    p["KD"] = params["KD"] * scale
+    model_c = linear_model("C", p)
+    if case == "C":
+        return model_c
+    model_d = linear_model("D", p)
+    A = (1.0 - h) * model_c.A + h * model_d.A
+    A.flags.writeable = False
+    return LinearModel("D", model_d.state_names, A, model_d.b, model_d.params)
+
+
+def analytic_start(params: Mapping[str, float]) -> tuple[BangBangStructure, np.ndarray]:
+    """Structure and times of the analytic case-A solution (eq. 10, corrected)."""
+    tf = float(params["tf"])
+    tau = switching_times_analytic("A", params, tf)
+    # sigma_A(t) = omega sin(omega (tf - t)) is positive on the last arc.
+    n_arcs = tau.size + 1
+    first = 1 if n_arcs % 2 == 1 else -1
+    return BangBangStructure.alternating(first, n_arcs), np.concatenate([[0.0], tau, [tf]])
+
+
+def solve_linear_case(case: str, params: Mapping[str, Any]) -> CaseSolution:
+    """Solve case A, B, C or D by homotopy from the analytic case-A solution."""
+    started = time.perf_counter()
+    umax, tf = float(params["umax"]), float(params["tf"])
+    structure, times = analytic_start(params)
+    state: dict[str, Any] = {"structure": structure, "times": times, "last": None}
+
+    def solve_at(h: float, previous: sh.SolveResult | None) -> StructuredSolution:
+        model = homotopy_model(case, params, h)
+        guess = None if previous is None else previous.node_values
+        solution = solve_structure(model, umax, tf, state["structure"], state["times"],
+                                   state_guess=guess)
+        if guess is not None and not solution.result.success:
+            # The warm start's node layout may not fit the new stiffness.
+            solution = solve_structure(model, umax, tf, state["structure"],
+                                       previous.times)
+        return solution
+
+    steps = 0
+    h, step = 0.0, 1.0
+    solution = solve_at(0.0, None)
+    while solution.result.success and h < 1.0:
+        trial = solve_at(min(1.0, h + step), solution.result)
+        steps += 1
+        if trial.result.success:
+            h = min(1.0, h + step)
+            solution = trial
+            state["structure"], state["times"] = trial.structure, trial.result.times
+        else:
+            step /= 2.0
+            if step < 1e-4:
+                solution = trial
+                break
+    model = homotopy_model(case, params, 1.0)
+    return CaseSolution(case=case, params=dict(params), model=model,
+                        structure=solution.structure, result=solution.result,
+                        check=solution.check, homotopy_steps=steps,
+                        wall_time=time.perf_counter() - started)
+
+
+def solve_case(case: str, params: Mapping[str, Any]) -> CaseSolution:
+    """Solve one case of the paper.
+
+    Parameters
+    ----------
+    case : str
+        ``"A"`` .. ``"D"`` (later cases follow).
+    params : mapping
+        Parameter values (validated here as well: see
+        :mod:`canonical_systems.parameters`).
+
+    Returns
+    -------
+    CaseSolution
+
+    Raises
+    ------
+    ParameterError
+        Unknown case, unknown key, invalid value, or a case not implemented.
+    """
+    params = validate_parameters(case, params)
+    if case in _LINEAR_CASES:
+        return solve_linear_case(case, params)
+    raise ParameterError(f"case {case!r} is not implemented yet")
+
+
+def continue_in_tf(case: str, params: Mapping[str, Any], tf_values: npt.ArrayLike,
+                   progress: bool = False) -> list[CaseSolution]:
+    """Continuation in the final time for a linear case.
+
+    The first value is solved by :func:`solve_case`.  For each next ``tf`` the
+    previous switching times, shifted by the change of ``tf`` (the switching
+    function depends on ``tf - t`` only), are the guess; when the switching
+    function gains a zero inside an arc (a new switch entering at t = 0), the
+    switch is inserted automatically (:func:`.structure.solve_structure`).
+
+    Parameters
+    ----------
+    case : {"A", "B", "C", "D"}
+    params : mapping
+        Parameters; ``tf`` is overridden by ``tf_values``.
+    tf_values : array_like, shape (m,)
+        Increasing final times (s).
+    progress : bool
+        Show a progress line on stderr.
+
+    Returns
+    -------
+    list of CaseSolution
+        One per ``tf`` (stops after the first failure).
+    """
+    tf_values = np.asarray(tf_values, dtype=float)
+    if tf_values.ndim != 1 or tf_values.size == 0 or np.any(np.diff(tf_values) <= 0):
+        raise ParameterError("tf_values must be a non-empty increasing sequence")
+    params = validate_parameters(case, {**params, "tf": float(tf_values[0])})
+    if case not in _LINEAR_CASES:
+        raise ParameterError(f"tf continuation is implemented for cases A-D, not {case!r}")
+    bar = sh.progress.Progress(tf_values.size, f"tf continuation ({case})", progress)
+    solutions = [solve_case(case, params)]
+    bar.update(solutions[-1].result.success)
+    model = solutions[0].model
+    for tf in tf_values[1:]:
+        last = solutions[-1]
+        if not last.result.success:
+            break
+        shift = tf - last.result.final_time
+        times = np.concatenate([[0.0], last.result.switching_times + shift, [tf]])
+        started = time.perf_counter()
+        solved = solve_structure(model, float(params["umax"]), float(tf), last.structure, times)
+        solutions.append(CaseSolution(case=case, params={**params, "tf": float(tf)},
+                                      model=model, structure=solved.structure,
+                                      result=solved.result, check=solved.check,
+                                      wall_time=time.perf_counter() - started))
+        bar.update(solved.result.success, f"tf={tf:.4g} switches={len(solved.result.switching_times)}")
+    bar.close()
+    return solutions

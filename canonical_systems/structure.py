@@ -1,0 +1,140 @@
+"""Solving a linear bang-bang case with automatic repair of its arc structure.
+
+Newton solves the MPBVP for an assumed structure; Pontryagin's conditions are
+then checked on the dense solution.  Where the switching function has a zero
+strictly inside an arc (a switch the structure misses, e.g. a new one that
+enters at t = 0 as the horizon grows), the switch is inserted and the problem
+solved again from the previous solution.  A structure that cannot be repaired
+is reported with status ``STRUCTURE_VIOLATED``; success is never reported for
+a trajectory that fails the checks.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+import numpy as np
+import numpy.typing as npt
+from scipy.optimize import brentq
+
+import shooting as sh
+
+from .bang_bang import (BangBangStructure, DeflectionConstraint, PontryaginCheck,
+                        bang_bang_problem, check_pontryagin)
+from .linear_models import LinearModel
+
+#: Largest stiffness-scaled length of one shooting segment: the adjoints grow
+#: forward like exp(rho(A) t), so a segment of length 6 / rho(A) amplifies
+#: errors by at most e^6 (benchmarks.md, section 6).
+SEGMENT_SPAN = 6.0
+#: Relative size of a switching-function value of the wrong sign that counts
+#: as a missing switch (smaller ones are rounding, e.g. near tf where sigma
+#: vanishes in cases C and D).
+SIGN_TOLERANCE = 1e-7
+#: Repairs (switch insertions) tried before giving up.
+MAX_REPAIRS = 8
+
+
+@dataclass(frozen=True)
+class StructuredSolution:
+    """A converged (or failed) solve together with the structure it assumed."""
+
+    result: sh.SolveResult
+    structure: BangBangStructure
+    check: PontryaginCheck | None
+    repairs: int
+
+
+def shooting_method(model: LinearModel, times: npt.ArrayLike, rtol: float = 1e-11,
+                    tol: float = 1e-10) -> sh.MultipleShooting:
+    """Multiple shooting with segments no longer than ``SEGMENT_SPAN / rho(A)``."""
+    rho = float(np.max(np.abs(np.linalg.eigvals(model.A))))
+    span = SEGMENT_SPAN / max(rho, 1e-12)
+    lengths = np.diff(np.asarray(times, dtype=float))
+    nodes = tuple(max(2, int(np.ceil(length / span))) for length in lengths)
+    return sh.MultipleShooting(nodes=nodes, integrator=sh.AdaptiveRK(rtol=rtol, atol=1e-13),
+                               newton=sh.NewtonOptions(tol=tol, max_iterations=60))
+
+
+def missing_switches(model: LinearModel, structure: BangBangStructure,
+                     result: sh.SolveResult, n_points: int = 4001) -> list[float]:
+    """Zeros of the switching function strictly inside arcs where it has the
+    wrong sign: the switches the structure lacks."""
+    n = model.n_states
+    times = result.times
+    zeros: list[float] = []
+
+    def sigma(t: float) -> float:
+        return float(model.b @ result.sol(t)[n:])
+
+    for k in range(structure.n_arcs):
+        a, b = times[k], times[k + 1]
+        m = max(16, int(n_points * (b - a) / (times[-1] - times[0])))
+        t = a + (b - a) * (np.arange(m + 1) / m)
+        t[0], t[-1] = a + 1e-9 * (b - a), b - 1e-9 * (b - a)
+        values = structure.signs[k] * (model.b @ result.sol(t)[n:])
+        wrong = values < -SIGN_TOLERANCE * max(np.max(np.abs(values)), 1e-300)
+        # Each maximal run of clearly wrong samples is bounded by zeros of
+        # sigma, except where it reaches the end of the arc.
+        edges = np.diff(wrong.astype(np.int8))
+        for i in np.nonzero(edges)[0]:
+            zeros.append(brentq(sigma, t[i], t[i + 1], xtol=1e-14))
+    return sorted(zeros)
+
+
+def insert_switches(model: LinearModel, result: sh.SolveResult, new_times: list[float]
+                    ) -> tuple[BangBangStructure, npt.NDArray[np.float64]]:
+    """Switching structure with switches at ``result.times`` and ``new_times``.
+
+    Each new arc takes the sign of the switching function at its midpoint;
+    neighbours of equal sign are merged (pure switching structures only).
+    """
+    n = model.n_states
+    times = np.unique(np.concatenate([result.times, new_times]))
+    mids = 0.5 * (times[:-1] + times[1:])
+    signs = np.where(model.b @ result.sol(mids)[n:] >= 0, 1, -1)
+    keep = np.concatenate([[True], signs[1:] != signs[:-1]])
+    signs = signs[keep]
+    times = np.concatenate([times[:-1][keep], [times[-1]]])
+    return BangBangStructure.alternating(int(signs[0]), signs.size), times
+
+
+def solve_structure(model: LinearModel, umax: float, tf: float, structure: BangBangStructure,
+                    times: npt.ArrayLike, *, constraint: DeflectionConstraint | None = None,
+                    state_guess: sh.problem.StateGuess | None = None,
+                    mu_guess: npt.ArrayLike = (), method: sh.MultipleShooting | None = None
+                    ) -> StructuredSolution:
+    """Solve, check Pontryagin's conditions, insert missing switches, repeat."""
+    times = np.asarray(times, dtype=float)
+    repairs = 0
+    while True:
+        problem = bang_bang_problem(model, umax, tf, structure, times, constraint=constraint,
+                                    state_guess=state_guess, mu_guess=mu_guess)
+        result = sh.solve(problem, method or shooting_method(model, times))
+        if not result.success:
+            return StructuredSolution(result, structure, None, repairs)
+        check = check_pontryagin(model, umax, structure, result, constraint)
+        if check.ok:
+            return StructuredSolution(result, structure, check, repairs)
+        new = missing_switches(model, structure, result)
+        if not new or repairs >= MAX_REPAIRS or constraint is not None:
+            failed = replace(result, status=sh.Status.STRUCTURE_VIOLATED,
+                             message=f"STRUCTURE_VIOLATED: {check.message}. "
+                                     f"{sh.STATUS_MESSAGES[sh.Status.STRUCTURE_VIOLATED]}",
+                             sol=result.sol)
+            return StructuredSolution(failed, structure, check, repairs)
+        structure, times = insert_switches(model, result, new)
+        state_guess = _callable_guess(result)
+        mu_guess = result.parameters
+        method = None
+        repairs += 1
+
+
+def _callable_guess(result: sh.SolveResult):
+    """Guess ``y(t, arc)`` read off a previous dense solution."""
+    sol = result.sol
+
+    def guess(t: float, arc: int) -> npt.NDArray[np.float64]:
+        return sol(t)
+
+    return guess
