@@ -226,13 +226,15 @@ class PontryaginCheck:
 def check_pontryagin(model: LinearModel, umax: float, structure: BangBangStructure,
                      result: sh.SolveResult, constraint: DeflectionConstraint | None = None,
                      n_points: int = 4001, sign_tol: float = 1e-7,
-                     hamiltonian_tol: float = 1e-6, constraint_tol: float = 1e-9
-                     ) -> PontryaginCheck:
+                     hamiltonian_tol: float = 1e-6, constraint_tol: float = 1e-9,
+                     multiplier_tol: float = 1e-8) -> PontryaginCheck:
     """Verify a converged solution against Pontryagin's conditions.
 
     The switching function is sampled strictly inside every arc (where the
     maximum principle demands ``sign_k * sigma >= 0``); exact zeros at the
-    switching points are excluded by construction of the samples.
+    switching points are excluded by construction of the samples.  Contact
+    multipliers must be ``>= -multiplier_tol`` (zero at the onset of contact,
+    where rounding gives either sign).
     """
     n = model.n_states
     times = result.times
@@ -267,7 +269,7 @@ def check_pontryagin(model: LinearModel, umax: float, structure: BangBangStructu
         problems.append(f"the Hamiltonian is not constant (relative spread {spread:.2e})")
     if violation > constraint_tol:
         problems.append(f"the deflection constraint is violated by {violation:.2e} rad")
-    if np.any(result.parameters < 0):
+    if np.any(result.parameters < -multiplier_tol):
         problems.append(f"a contact multiplier is negative ({result.parameters})")
     ok = not problems
     message = "; ".join(problems) if problems else (

@@ -12,7 +12,7 @@ the whole range; it halves the step only where Newton needs it.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Mapping
 
 import numpy as np
@@ -25,6 +25,7 @@ from .analytic import switching_times_analytic
 from .bang_bang import BangBangStructure, PontryaginCheck
 from .linear_models import LinearModel, linear_model
 from .parameters import ParameterError, validate_parameters
+from .deflection import solve_deflection_case
 from .structure import StructuredSolution, solve_structure
 
 #: Gain scaling at the start (h = 0) of the bandwidth homotopy: KP and KD of
@@ -192,13 +193,26 @@ def solve_linear_case(case: str, params: Mapping[str, Any]) -> CaseSolution:
                         wall_time=time.perf_counter() - started)
 
 
+def solve_constrained_case(params: Mapping[str, Any], progress: bool = False) -> CaseSolution:
+    """Case E: case D plus ``|theta - q| <= phi_max`` (see :mod:`.deflection`)."""
+    started = time.perf_counter()
+    unconstrained = solve_linear_case("D", {k: v for k, v in params.items() if k != "phi_max"})
+    if not unconstrained.result.success:
+        return replace(unconstrained, case="E", params=dict(params))
+    result, structure, check, steps = solve_deflection_case(params, unconstrained, progress)
+    return CaseSolution(case="E", params=dict(params), model=unconstrained.model,
+                        structure=structure, result=result, check=check,
+                        homotopy_steps=unconstrained.homotopy_steps + steps,
+                        wall_time=time.perf_counter() - started)
+
+
 def solve_case(case: str, params: Mapping[str, Any]) -> CaseSolution:
     """Solve one case of the paper.
 
     Parameters
     ----------
     case : str
-        ``"A"`` .. ``"D"`` (later cases follow).
+        ``"A"`` .. ``"E"`` (later cases follow).
     params : mapping
         Parameter values (validated here as well: see
         :mod:`canonical_systems.parameters`).
@@ -215,6 +229,8 @@ def solve_case(case: str, params: Mapping[str, Any]) -> CaseSolution:
     params = validate_parameters(case, params)
     if case in _LINEAR_CASES:
         return solve_linear_case(case, params)
+    if case == "E":
+        return solve_constrained_case(params)
     raise ParameterError(f"case {case!r} is not implemented yet")
 
 

@@ -193,7 +193,12 @@ def _figure(args: argparse.Namespace) -> int:
     """Handler of ``shooting figure``."""
     from canonical_systems.figures import make_figure
 
-    for path in make_figure(args.number, args.out):
+    try:
+        paths = make_figure(args.number, args.out)
+    except (ParameterError, PermissionError) as exc:
+        print(f"shooting figure: error: {exc}", file=sys.stderr)
+        return 2
+    for path in paths:
         print(path)
     return 0
 
@@ -262,9 +267,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     figure = subparsers.add_parser(
         "figure",
         help="reproduce a figure of the paper",
-        description="Recompute figure N of the paper and save its image files.",
+        description="Recompute figure N of the paper and save it as DIR/figureN.png and "
+        "DIR/figureN.pdf (existing files are replaced). Exit code 0: written; 2: unknown "
+        "figure, or one not implemented yet.",
     )
-    figure.add_argument("number", metavar="N", help="figure number in the paper, e.g. 5")
+    figure.add_argument("number", metavar="N", help="figure number in the paper, e.g. 3")
     figure.add_argument(
         "--out",
         metavar="DIR",

@@ -74,11 +74,17 @@ def missing_switches(model: LinearModel, structure: BangBangStructure,
         t[0], t[-1] = a + 1e-9 * (b - a), b - 1e-9 * (b - a)
         values = structure.signs[k] * (model.b @ result.sol(t)[n:])
         wrong = values < -SIGN_TOLERANCE * max(np.max(np.abs(values)), 1e-300)
-        # Each maximal run of clearly wrong samples is bounded by zeros of
-        # sigma, except where it reaches the end of the arc.
-        edges = np.diff(wrong.astype(np.int8))
-        for i in np.nonzero(edges)[0]:
-            zeros.append(brentq(sigma, t[i], t[i + 1], xtol=1e-14))
+        if not np.any(wrong):
+            continue
+        # Each maximal run of clearly wrong samples is bounded by the nearest
+        # sign changes of sigma, except where it reaches the end of the arc.
+        changes = np.nonzero(np.diff(np.signbit(values)))[0]
+        runs = np.nonzero(np.diff(np.concatenate([[0], wrong.astype(np.int8), [0]])))[0]
+        for first, stop in zip(runs[::2], runs[1::2]):
+            before = changes[changes < first]
+            after = changes[changes >= stop - 1]
+            for i in ([before[-1]] if before.size else []) + ([after[0]] if after.size else []):
+                zeros.append(brentq(sigma, t[i], t[i + 1], xtol=1e-14))
     return sorted(zeros)
 
 

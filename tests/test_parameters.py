@@ -27,7 +27,7 @@ EXPECTED_DEFAULTS = {
     "B": {"M": 0.5, "KJ": 50.0, "B": 0.05, "KP": 5.0, "umax": 1.0, "tf": 1.0},
     "C": LINEAR,
     "D": LINEAR,
-    "E": {**LINEAR, "phi_max": 0.04},
+    "E": {**LINEAR, "phi_max": 0.515},
 }
 
 #: A valid parameter set for every case, including those without defaults yet.
