@@ -16,9 +16,9 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from scipy.linalg import expm
 
 import shooting as sh
+from shooting.linear_arcs import expm_balanced as expm
 
 from .bang_bang_kernels import canonical_boundary, canonical_interior, canonical_rhs
 from .linear_models import LinearModel
@@ -95,22 +95,23 @@ def pack_constants(model: LinearModel, umax: float, structure: BangBangStructure
                            model.A.ravel(), model.b, w, g, [phi]]).astype(np.float64)
 
 
-def _propagators(model: LinearModel, umax: float, sign: int, duration: float):
-    """Exact one-arc maps of ``[x, u]`` forward and ``lam`` backward."""
+def _propagator(model: LinearModel, umax: float, sign: int, duration: float):
+    """Exact one-arc map of ``[x, 1]`` with ``u = sign * umax``."""
     n = model.n_states
     aug = np.zeros((n + 1, n + 1))
     aug[:n, :n] = model.A
     aug[:n, n] = model.b * umax * sign
-    return expm(aug * duration), expm(model.A.T * duration)
+    return expm(aug * duration)
 
 
 def exact_guess(model: LinearModel, umax: float, times: npt.NDArray[np.float64],
-                structure: BangBangStructure, mu: npt.ArrayLike = ()):
+                structure: BangBangStructure):
     """State guess ``y(t, arc)`` exact for the given arc boundaries.
 
     States start at zero and follow the bang-bang control; adjoints end at
-    ``e_n`` and run backwards, jumping by ``-mu s g`` across contact points
-    (contact multipliers ``mu``).  Newton then only has to move the times.
+    ``e_n`` and run backwards (without contact jumps: structures with contact
+    points are warm-started from a previous solution instead).  Newton then
+    only has to move the times.
     """
     n = model.n_states
     n_arcs = structure.n_arcs
@@ -120,7 +121,7 @@ def exact_guess(model: LinearModel, umax: float, times: npt.NDArray[np.float64],
     x = np.zeros(n)
     for k in range(n_arcs):
         x_start[k] = x
-        forward, _ = _propagators(model, umax, structure.signs[k], times[k + 1] - times[k])
+        forward = _propagator(model, umax, structure.signs[k], times[k + 1] - times[k])
         x = (forward @ np.append(x, 1.0))[:n]
     return _ArcGuess(model, umax, np.asarray(times, dtype=float), structure, x_start, lam_end)
 
@@ -136,8 +137,8 @@ class _ArcGuess:
 
     def __call__(self, t: float, arc: int) -> npt.NDArray[np.float64]:
         n = self.model.n_states
-        forward, _ = _propagators(self.model, self.umax, self.structure.signs[arc],
-                                  t - self.times[arc])
+        forward = _propagator(self.model, self.umax, self.structure.signs[arc],
+                              t - self.times[arc])
         x = (forward @ np.append(self.x_start[arc], 1.0))[:n]
         # Adjoints are independent of the states: integrate backward from tf
         # through all later arcs (no jumps in the pure switching case).

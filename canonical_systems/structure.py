@@ -45,14 +45,23 @@ class StructuredSolution:
     repairs: int
 
 
-def shooting_method(model: LinearModel, times: npt.ArrayLike, rtol: float = 1e-11,
-                    tol: float = 1e-10) -> sh.MultipleShooting:
-    """Multiple shooting with segments no longer than ``SEGMENT_SPAN / rho(A)``."""
+def shooting_method(model: LinearModel, times: npt.ArrayLike, tol: float = 1e-9
+                    ) -> sh.MultipleShooting:
+    """Multiple shooting with exact propagation of the (affine) arcs and
+    segments no longer than ``SEGMENT_SPAN / rho(A)``.
+
+    ``tol`` bounds the max-norm of the shooting residual; 1e-9 sits just above
+    the rounding floor of the stiff cases C–E (entries of ``exp(A h)`` up to
+    about 1e5), and gives objectives accurate to about 1e-10 relative.
+    """
     rho = float(np.max(np.abs(np.linalg.eigvals(model.A))))
     span = SEGMENT_SPAN / max(rho, 1e-12)
     lengths = np.diff(np.asarray(times, dtype=float))
     nodes = tuple(max(2, int(np.ceil(length / span))) for length in lengths)
-    return sh.MultipleShooting(nodes=nodes, integrator=sh.AdaptiveRK(rtol=rtol, atol=1e-13),
+    # The dense output integrates forward from the nodes, where the adjoints'
+    # fast modes grow by up to e^SEGMENT_SPAN per segment: hence rtol 1e-12.
+    dense = sh.AdaptiveRK(rtol=1e-12, atol=1e-14)
+    return sh.MultipleShooting(nodes=nodes, integrator=sh.ExactLinear(dense=dense),
                                newton=sh.NewtonOptions(tol=tol, max_iterations=60))
 
 

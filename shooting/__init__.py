@@ -15,6 +15,7 @@ __version__ = "0.1.0"
 _EXPORTS = {
     "MPBVP": "problem", "Guess": "problem",
     "MultipleShooting": "method", "FixedStepRK": "method", "AdaptiveRK": "method",
+    "ExactLinear": "method",
     "NewtonOptions": "method",
     "solve": "solver",
     "SolveResult": "result", "Status": "result", "STATUS_MESSAGES": "result",

@@ -82,7 +82,41 @@ class AdaptiveRK:
         return TABLEAUS[self.tableau]
 
 
-Integrator = Union[FixedStepRK, AdaptiveRK]
+@dataclass(frozen=True)
+class ExactLinear:
+    """Exact propagation of affine, autonomous arcs ``y' = A_k(p) y + c_k(p)``.
+
+    For canonical systems of linear problems (the adjoints of a linear system
+    are linear too) each segment is propagated by a matrix exponential, with
+    exact sensitivities: ``d y_end / d y0 = exp(A_k h)`` and the derivative
+    with respect to the segment length is ``f(y_end)``.  ``A_k`` and ``c_k``
+    are read off the user's ``rhs`` by probing it (n + 1 evaluations per arc
+    and iteration); the solve is refused with ``INVALID_PROBLEM`` when the
+    probe shows that an arc is not affine or not autonomous.
+
+    Attributes
+    ----------
+    dense : AdaptiveRK
+        Integrator used once, after convergence, for the dense output.
+    affinity_tol : float
+        Relative tolerance of the affinity and autonomy probe.
+    """
+
+    dense: AdaptiveRK = field(default_factory=AdaptiveRK)
+    affinity_tol: float = 1e-10
+
+    @property
+    def butcher(self) -> ButcherTableau:
+        """Tableau of the dense-output integrator."""
+        return self.dense.butcher
+
+    @property
+    def tableau(self) -> str:
+        """Name reported for this integrator."""
+        return "exact-linear"
+
+
+Integrator = Union[FixedStepRK, AdaptiveRK, ExactLinear]
 
 
 @dataclass(frozen=True)
@@ -130,8 +164,8 @@ class MultipleShooting:
     nodes : int or sequence of int
         Shooting segments per arc (one value for all arcs, or one per arc).
         Stiff or unstable problems need more (see benchmarks.md, section 6).
-    integrator : FixedStepRK or AdaptiveRK
-        Integrator used on every segment.
+    integrator : FixedStepRK, AdaptiveRK or ExactLinear
+        Propagator used on every segment.
     newton : NewtonOptions
         Nonlinear solver options.
     verbose : int

@@ -124,5 +124,11 @@ def solve(problem: MPBVP, method: MultipleShooting | None = None) -> SolveResult
         outcome = NewtonOutcome(z=np.zeros(layout.n_z), F=np.full(layout.n_z, np.nan),
                                 status=Status.INVALID_PROBLEM, message=str(exc))
         return build_result(system, outcome, started)
+    if system.exact is not None:
+        why = system.exact.check_affine(z, method.integrator.affinity_tol)
+        if why is not None:
+            outcome = NewtonOutcome(z=z, F=np.full(layout.n_z, np.nan),
+                                    status=Status.INVALID_PROBLEM, message=why)
+            return build_result(system, outcome, started)
     outcome = converge(system, z, method.newton, arc_step_limit(layout), method.verbose)
     return build_result(system, outcome, started)

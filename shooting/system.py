@@ -14,7 +14,8 @@ import scipy.sparse as sp
 from .kernels import assemble
 from .kernels.codes import OK
 from .layout import Layout
-from .method import AdaptiveRK, Integrator
+from .linear_arcs import AffineArcPropagator
+from .method import AdaptiveRK, ExactLinear, Integrator
 from .problem import MPBVP
 from .solution import DenseSolution
 
@@ -44,6 +45,8 @@ class ShootingSystem:
         self.grid, self.grid_offsets = self._uniform_grid(
             getattr(integrator, "steps", 1))
         self._nnz = layout.nnz_bound()
+        self.exact = (AffineArcPropagator(problem, layout, self.constants, self.counter)
+                      if isinstance(integrator, ExactLinear) else None)
 
     @property
     def adaptive(self) -> bool:
@@ -52,8 +55,8 @@ class ShootingSystem:
 
     def _uniform_grid(self, steps: int) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]:
         lay = self.layout
-        grid = np.concatenate([np.linspace(a, b, steps + 1)
-                               for a, b in zip(lay.seg_s0, lay.seg_s1)])
+        fractions = np.arange(steps + 1) / steps
+        grid = (lay.seg_s0[:, None] + (lay.seg_s1 - lay.seg_s0)[:, None] * fractions).ravel()
         offsets = np.arange(lay.n_segments + 1, dtype=np.int64) * (steps + 1)
         return grid, offsets
 
@@ -64,9 +67,25 @@ class ShootingSystem:
                 lay.fixed_times, self.grid, self.grid_offsets, lay.point_row, lay.point_size,
                 self.constants, *self._tableau)
 
+    def _exact(self, z, F, with_jac, rows, cols, vals) -> tuple[int, int]:
+        """Residual (and COO Jacobian) by exact propagation of affine arcs."""
+        lay = self.layout
+        code, y_end, S = self.exact.propagate(z, with_jac)
+        if code != OK:
+            return code, 0
+        code, nnz = assemble.assemble_segments(
+            self.problem.boundary, self.problem.interior, z, lay.n_states, lay.n_parameters,
+            lay.p_col, lay.seg_arc, lay.time_col, lay.fixed_times, lay.point_row,
+            lay.point_size, self.constants, y_end, S, F, with_jac, rows, cols, vals)
+        return int(code), int(nnz)
+
     def residual(self, z: npt.NDArray[np.float64]) -> tuple[int, npt.NDArray[np.float64]]:
         """Kernel code and residual ``F(z)`` (n_z,) on the current frozen grid."""
         F = np.empty(self.layout.n_z)
+        if self.exact is not None:
+            empty_i = np.empty(0, dtype=np.int64)
+            code, _ = self._exact(z, F, False, empty_i, empty_i, np.empty(0))
+            return code, F
         code = assemble.evaluate_residual(*self._common(z), F, self.counter)
         return int(code), F
 
@@ -78,8 +97,11 @@ class ShootingSystem:
         rows = np.empty(self._nnz, dtype=np.int64)
         cols = np.empty(self._nnz, dtype=np.int64)
         vals = np.empty(self._nnz)
-        code, nnz = assemble.evaluate_jacobian(*self._common(z), F, rows, cols, vals,
-                                               self.counter)
+        if self.exact is not None:
+            code, nnz = self._exact(z, F, True, rows, cols, vals)
+        else:
+            code, nnz = assemble.evaluate_jacobian(*self._common(z), F, rows, cols, vals,
+                                                   self.counter)
         if code != OK:
             return int(code), F, None
         J = sp.csc_matrix((vals[:nnz], (rows[:nnz], cols[:nnz])), shape=(n_z, n_z))
@@ -88,20 +110,24 @@ class ShootingSystem:
     def refresh_grid(self, z: npt.NDArray[np.float64]) -> int:
         """Choose new adaptive step sequences from the node values in ``z``.
 
-        Does nothing for a fixed-step integrator.  Returns a kernel code; on
-        failure the previous grid is kept.
+        Does nothing for a fixed-step integrator (or exact propagation, whose
+        dense-output grid is chosen by :meth:`dense_solution`).  Returns a
+        kernel code; on failure the previous grid is kept.
         """
         if not self.adaptive:
             return OK
+        return self._select_grid(z, self.integrator)
+
+    def _select_grid(self, z: npt.NDArray[np.float64], options: AdaptiveRK) -> int:
         lay = self.layout
         tab = self._tableau
-        grid = np.empty(self.integrator.max_steps + lay.n_segments)
+        grid = np.empty(options.max_steps + lay.n_segments)
         offsets = np.empty(lay.n_segments + 1, dtype=np.int64)
         code = assemble.select_grids(
             self.problem.rhs, z, lay.n_states, lay.n_parameters, lay.p_col, lay.seg_arc,
             lay.time_col, lay.fixed_times, lay.seg_s0, lay.seg_s1, self.constants,
             tab[0], tab[1], tab[2], tab[3], self._error, self._error_order,
-            float(self.integrator.rtol), float(self.integrator.atol), grid, offsets,
+            float(options.rtol), float(options.atol), grid, offsets,
             self.counter)
         if code == OK:
             self.grid = grid[:offsets[-1]].copy()
@@ -110,6 +136,10 @@ class ShootingSystem:
 
     def dense_solution(self, z: npt.NDArray[np.float64]) -> tuple[int, DenseSolution | None]:
         """Dense output of the trajectory encoded in ``z`` on the current grid."""
+        if self.exact is not None:
+            code = self._select_grid(z, self.integrator.dense)
+            if code != OK:
+                return code, None
         lay = self.layout
         n_steps = self.grid.size - lay.n_segments
         t_start = np.empty(n_steps)

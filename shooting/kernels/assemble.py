@@ -225,10 +225,8 @@ def _local_jacobian(bc, interior, k, times, args, p, consts, out, J):
 def _assemble(rhs, bc, interior, z, n, n_p, p_col, seg_arc, time_col, fixed_times,
               grid, grid_offsets, point_row, point_size, consts, A, b, nodes, fsal,
               F, with_jac, rows, cols, vals, counter):
-    """Shared body of :func:`evaluate_residual` and :func:`evaluate_jacobian`.
-
-    Returns (code, nnz).
-    """
+    """Shared body of :func:`evaluate_residual` and :func:`evaluate_jacobian`:
+    integrate every segment, then assemble.  Returns (code, nnz)."""
     n_seg = seg_arc.size
     n_arcs = time_col.size - 1
     m = n + 2 + n_p
@@ -240,6 +238,22 @@ def _assemble(rhs, bc, interior, z, n, n_p, p_col, seg_arc, time_col, fixed_time
                           with_jac, counter)
     if code != OK:
         return code, 0
+    return _assemble_rows(bc, interior, z, n, n_p, p_col, seg_arc, time_col, times,
+                          point_row, point_size, consts, y_end, S, F, with_jac,
+                          rows, cols, vals)
+
+
+@njit(cache=True)
+def _assemble_rows(bc, interior, z, n, n_p, p_col, seg_arc, time_col, times, point_row,
+                   point_size, consts, y_end, S, F, with_jac, rows, cols, vals):
+    """Residual rows (and COO Jacobian) from propagated segment end values.
+
+    ``y_end`` (n_seg, n) and, with ``with_jac``, ``S`` (n_seg, n, n + 2 + n_p)
+    come from any propagator.  Returns (code, nnz).
+    """
+    n_seg = seg_arc.size
+    n_arcs = time_col.size - 1
+    m = n + 2 + n_p
     p = z[p_col:p_col + n_p].copy()
     nnz = 0
     columns = np.empty(m, dtype=np.int64)
@@ -420,3 +434,24 @@ def record_dense(rhs, z, n, n_p, p_col, seg_arc, time_col, fixed_times, grid, gr
             y[:] = ynew
             step += 1
     return OK
+
+
+@njit(types.UniTuple(types.int64, 2)(BOUNDARY_TYPE, INTERIOR_TYPE, _vf, _i8, _i8, _i8, _vi, _vi,
+                                     _vf, _vi, _vi, _vf, _mf, _tf, _vf, types.boolean, _vi, _vi,
+                                     _vf),
+      cache=True)
+def assemble_segments(bc, interior, z, n, n_p, p_col, seg_arc, time_col, fixed_times,
+                      point_row, point_size, consts, y_end, S, F, with_jac, rows, cols, vals):
+    """Residual and Jacobian from segment end values computed outside the kernels.
+
+    Used by propagators that do not integrate (exact propagation of affine
+    arcs).  ``S`` must have shape (n_seg, n, n + 2 + n_p) when ``with_jac``.
+    Returns ``(code, nnz)``.
+    """
+    times = np.empty(time_col.size)
+    code = arc_times(z, time_col, fixed_times, times)
+    if code != OK:
+        return code, 0
+    return _assemble_rows(bc, interior, z, n, n_p, p_col, seg_arc, time_col, times,
+                          point_row, point_size, consts, y_end, S, F, with_jac,
+                          rows, cols, vals)

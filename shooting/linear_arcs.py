@@ -1,0 +1,178 @@
+"""Exact propagation of affine, autonomous arcs (:class:`shooting.ExactLinear`).
+
+On arc ``k`` the right-hand side is ``f(y) = A_k y + c_k``; both are read off
+the compiled ``rhs`` by probing (``c_k = f(0)``, ``A_k e_j = f(e_j) - f(0)``),
+which is exact for an affine ``f`` up to rounding.  Every segment of arc ``k``
+has the same duration ``h_k = L_k / m_k``, so one matrix exponential of the
+augmented matrix ``[[A_k, c_k], [0, 0]] h_k`` (balanced first, see
+:func:`expm_balanced`) propagates all of them:
+``y_end = Phi y0 + psi`` with ``Phi = exp(A_k h_k)``.  Sensitivities are exact
+too: ``d y_end / d y0 = Phi``, ``d y_end / d t_right = f(y_end) / m_k =
+-d y_end / d t_left``; those with respect to parameters (which may enter
+``A_k`` and ``c_k``) are forward differences of the exact map.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+from scipy.linalg import matrix_balance
+
+from .kernels.codes import NONFINITE, NONPOSITIVE_ARC, OK, USER_ERROR
+from .kernels.expm import expm_small
+from .layout import Layout
+from .problem import MPBVP
+
+_SQRT_EPS = 1.4901161193847656e-08
+
+
+def balancing(M: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """Diagonal scaling ``d`` with ``diag(d)^-1 M diag(d)`` balanced (rows and
+    columns of similar norm).  Shooting matrices mix entries of 1 and 1e6; the
+    exponential of the balanced matrix needs far fewer squarings and is
+    accurate to rounding (checked in the tests against 50-digit arithmetic)."""
+    _, (scale, _) = matrix_balance(M, permute=False, separate=True)
+    return scale
+
+
+def expm_balanced(M: npt.NDArray[np.float64],
+                  scale: npt.NDArray[np.float64] | None = None) -> npt.NDArray[np.float64]:
+    """``exp(M)`` of a small dense matrix, computed on the balanced matrix.
+
+    Parameters
+    ----------
+    M : ndarray, shape (m, m)
+    scale : ndarray, shape (m,), optional
+        Balancing of a matrix with the same pattern (e.g. ``M / h``), reused
+        to avoid recomputing it.
+    """
+    d = balancing(M) if scale is None else scale
+    balanced = np.ascontiguousarray(M * (d[None, :] / d[:, None]))
+    out = np.empty_like(balanced)
+    expm_small(balanced, out)
+    return out * (d[:, None] / d[None, :])
+
+
+class AffineArcPropagator:
+    """Segment end values and sensitivities of an MPBVP with affine arcs."""
+
+    def __init__(self, problem: MPBVP, layout: Layout, constants: npt.NDArray[np.float64],
+                 counter: npt.NDArray[np.int64]) -> None:
+        self.problem, self.layout, self.constants, self.counter = problem, layout, constants, counter
+        self._out = np.empty(problem.n_states)
+        # (A_k, c_k) depend on the arc, the parameters and the constants only.
+        self._cache: dict[tuple[int, bytes, bytes], tuple] = {}
+
+    def _f(self, arc: int, t: float, y: npt.NDArray[np.float64],
+           p: npt.NDArray[np.float64]) -> npt.NDArray[np.float64] | None:
+        self.counter[0] += 1
+        if self.problem.rhs(arc, t, y, p, self.constants, self._out) != 0:
+            return None
+        return self._out.copy()
+
+    def arc_matrices(self, arc: int, t: float, p: npt.NDArray[np.float64], cached: bool = True):
+        """``(A_k, c_k)`` of ``arc`` probed at time ``t``, or None on a user error.
+
+        Autonomy is checked once (:meth:`check_affine`), so later calls reuse
+        the matrices of the same arc, parameters and constants.
+        """
+        key = (arc, p.tobytes(), self.constants.tobytes())
+        if cached and key in self._cache:
+            return self._cache[key]
+        matrices = self._probe(arc, t, p)
+        if matrices is not None and cached:
+            self._cache[key] = matrices
+        return matrices
+
+    def _probe(self, arc: int, t: float, p: npt.NDArray[np.float64]):
+        """``(A, c, scale)``: the affine map and the balancing of ``[[A, c], [0, 0]]``."""
+        n = self.problem.n_states
+        c = self._f(arc, t, np.zeros(n), p)
+        if c is None:
+            return None
+        A = np.empty((n, n))
+        basis = np.zeros(n)
+        for j in range(n):
+            basis[j] = 1.0
+            column = self._f(arc, t, basis, p)
+            basis[j] = 0.0
+            if column is None:
+                return None
+            A[:, j] = column - c
+        aug = np.zeros((n + 1, n + 1))
+        aug[:n, :n] = A
+        aug[:n, n] = c
+        return A, c, balancing(aug)
+
+    def check_affine(self, z: npt.NDArray[np.float64], tol: float) -> str | None:
+        """Why the arcs are not affine and autonomous at ``z``, or None."""
+        lay = self.layout
+        times = lay.times(z)
+        p = lay.parameters(z).copy()
+        rng = np.random.default_rng(0)
+        for arc in range(times.size - 1):
+            probe = self.arc_matrices(arc, times[arc], p, cached=False)
+            later = self.arc_matrices(arc, times[arc + 1], p, cached=False)
+            if probe is None or later is None:
+                return f"rhs returned an error code on arc {arc}"
+            A, c, _ = probe
+            if not (np.allclose(A, later[0], rtol=tol, atol=tol * max(1.0, np.abs(A).max()))
+                    and np.allclose(c, later[1], rtol=tol, atol=tol * max(1.0, np.abs(c).max()))):
+                return f"the rhs of arc {arc} depends on time: ExactLinear needs autonomous arcs"
+            y = rng.standard_normal(lay.n_states) * (1.0 + np.abs(lay.node_values(z)).max())
+            f = self._f(arc, times[arc], y, p)
+            expected = A @ y + c
+            if f is None or not np.allclose(f, expected, rtol=tol,
+                                            atol=tol * max(1.0, np.abs(expected).max())):
+                return f"the rhs of arc {arc} is not affine in y: ExactLinear needs y' = A y + c"
+        return None
+
+    def _propagate(self, z: npt.NDArray[np.float64], p: npt.NDArray[np.float64],
+                   y_end: npt.NDArray[np.float64], S: npt.NDArray[np.float64] | None) -> int:
+        lay = self.layout
+        n = lay.n_states
+        times = lay.times(z)
+        if np.any(np.diff(times) <= 0):
+            return NONPOSITIVE_ARC
+        nodes = lay.node_values(z)
+        first = 0
+        for arc, m in enumerate(lay.segments_per_arc):
+            matrices = self.arc_matrices(arc, times[arc], p)
+            if matrices is None:
+                return USER_ERROR
+            A, c, scale = matrices
+            h = (times[arc + 1] - times[arc]) / m
+            aug = np.zeros((n + 1, n + 1))
+            aug[:n, :n] = A * h
+            aug[:n, n] = c * h
+            E = expm_balanced(aug, scale)
+            segs = slice(first, first + m)
+            y_end[segs] = nodes[segs] @ E[:n, :n].T + E[:n, n]
+            if S is not None:
+                S[segs, :, :n] = E[:n, :n]
+                rate = (y_end[segs] @ A.T + c) / m
+                S[segs, :, n] = -rate
+                S[segs, :, n + 1] = rate
+            first += m
+        return OK if np.all(np.isfinite(y_end)) else NONFINITE
+
+    def propagate(self, z: npt.NDArray[np.float64], with_sens: bool):
+        """Return ``(code, y_end (n_seg, n), S (n_seg, n, n + 2 + n_p))``."""
+        lay = self.layout
+        n, n_p = lay.n_states, lay.n_parameters
+        y_end = np.empty((lay.n_segments, n))
+        S = np.empty((lay.n_segments, n, n + 2 + n_p)) if with_sens else None
+        p = lay.parameters(z).copy()
+        code = self._propagate(z, p, y_end, S)
+        if code != OK or not with_sens:
+            return code, y_end, np.empty((lay.n_segments, n, 0)) if S is None else S
+        shifted = np.empty_like(y_end)
+        for j in range(n_p):
+            delta = _SQRT_EPS * max(1.0, abs(p[j]))
+            p_plus = p.copy()
+            p_plus[j] += delta
+            code = self._propagate(z, p_plus, shifted, None)
+            if code != OK:
+                return code, y_end, S
+            S[:, :, n + 2 + j] = (shifted - y_end) / delta
+        return OK, y_end, S
