@@ -115,6 +115,23 @@ def _factorize(J: sp.spmatrix, options: NewtonOptions
     return fac, Status.CONVERGED, ""
 
 
+def _linearize(system: ResidualSystem, z: npt.NDArray[np.float64], options: NewtonOptions,
+               outcome: NewtonOutcome) -> tuple[npt.NDArray[np.float64], _Factorization] | None:
+    """Fresh Jacobian at ``z``, factorised; None (with the failure recorded in
+    ``outcome``) when the kernels or the factorisation fail."""
+    code, F, J = system.jacobian(z)
+    outcome.jacobian_evaluations += 1
+    if code != OK:
+        outcome.status = kernel_status(code)
+        outcome.message = DESCRIPTIONS[code]
+        return None
+    fac, status, why = _factorize(J, options)
+    if fac is None:
+        outcome.status, outcome.message = status, why
+        return None
+    return F, fac
+
+
 def newton_solve(system: ResidualSystem, z0: npt.NDArray[np.float64], options: NewtonOptions,
                  step_limit: Callable[[npt.NDArray[np.float64], npt.NDArray[np.float64]], float],
                  verbose: int = 0) -> NewtonOutcome:
@@ -139,8 +156,8 @@ def newton_solve(system: ResidualSystem, z0: npt.NDArray[np.float64], options: N
     NewtonOutcome
     """
     z = np.array(z0, dtype=np.float64)
-    code, F, J = system.jacobian(z)
-    outcome = NewtonOutcome(z=z, F=F, status=Status.CONVERGED, message="", jacobian_evaluations=1)
+    code, F = system.residual(z)
+    outcome = NewtonOutcome(z=z, F=F, status=Status.CONVERGED, message="")
     if code != OK:
         outcome.status = kernel_status(code)
         outcome.message = f"at the initial guess: {DESCRIPTIONS[code]}"
@@ -149,10 +166,10 @@ def newton_solve(system: ResidualSystem, z0: npt.NDArray[np.float64], options: N
     if outcome.residual_norm <= options.tol:
         outcome.message = "the initial guess satisfies the tolerance"
         return outcome
-    fac, status, why = _factorize(J, options)
-    if fac is None:
-        outcome.status, outcome.message = status, why
+    linearized = _linearize(system, z, options, outcome)
+    if linearized is None:
         return outcome
+    F, fac = linearized
     lam = 1.0
     while outcome.iterations < options.max_iterations:
         dz = -fac.solve(F)
@@ -185,16 +202,10 @@ def newton_solve(system: ResidualSystem, z0: npt.NDArray[np.float64], options: N
                 continue
             if fac.updated:
                 # Broyden matrix no longer good enough: recompute and retry.
-                code_j, F, J = system.jacobian(z)
-                outcome.jacobian_evaluations += 1
-                if code_j != OK:
-                    outcome.status = kernel_status(code_j)
-                    outcome.message = DESCRIPTIONS[code_j]
+                linearized = _linearize(system, z, options, outcome)
+                if linearized is None:
                     return outcome
-                fac, status, why = _factorize(J, options)
-                if fac is None:
-                    outcome.status, outcome.message = status, why
-                    return outcome
+                F, fac = linearized
                 dz = -fac.solve(F)
                 dz_norm = _scaled_norm(dz, z)
                 lam = min(1.0, step_limit(z, dz))
@@ -218,17 +229,10 @@ def newton_solve(system: ResidualSystem, z0: npt.NDArray[np.float64], options: N
                                f"|F| = {outcome.residual_norm:.2e}")
             return outcome
         if not (options.broyden and lam == 1.0 and theta < 0.5 and fac.broyden_update(s, y)):
-            code, F, J = system.jacobian(z)
-            outcome.F = F
-            outcome.jacobian_evaluations += 1
-            if code != OK:
-                outcome.status = kernel_status(code)
-                outcome.message = DESCRIPTIONS[code]
+            linearized = _linearize(system, z, options, outcome)
+            if linearized is None:
                 return outcome
-            fac, status, why = _factorize(J, options)
-            if fac is None:
-                outcome.status, outcome.message = status, why
-                return outcome
+            F, fac = linearized
     outcome.status = Status.MAX_ITERATIONS
     outcome.message = (f"{options.max_iterations} iterations without meeting tol = "
                        f"{options.tol:g}; |F| = {outcome.residual_norm:.2e}")

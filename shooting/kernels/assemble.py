@@ -174,50 +174,54 @@ def _point_residual(bc, interior, k, times, a, b, p, consts, out):
 
 
 @njit(cache=True)
+def _difference(bc, interior, k, times, args, p, consts, out, pert, delta, J, column):
+    """Write column ``column`` of ``J`` from the residual at the perturbed point."""
+    code = _point_residual(bc, interior, k, times, args[0], args[1], p, consts, pert)
+    if code != OK:
+        return code
+    for r in range(out.size):
+        J[r, column] = (pert[r] - out[r]) / delta
+    return OK
+
+
+@njit(cache=True)
 def _local_jacobian(bc, interior, k, times, args, p, consts, out, J):
     """Forward differences of a point residual with respect to its arguments.
 
     ``args`` (2, n) holds (a, b); ``J`` (size, n_times + 2 n + n_p) receives
-    the derivatives with respect to [times, a, b, p] in that order.
+    the derivatives with respect to [times, a, b, p] in that order.  Each
+    argument is perturbed in place and restored.
     """
     n_times = times.size
     n = args.shape[1]
     pert = np.empty(out.size)
-    column = 0
     for t_index in range(n_times):
         saved = times[t_index]
         delta = _perturbation(saved)
         times[t_index] = saved + delta
-        code = _point_residual(bc, interior, k, times, args[0], args[1], p, consts, pert)
+        code = _difference(bc, interior, k, times, args, p, consts, out, pert, delta, J, t_index)
         times[t_index] = saved
         if code != OK:
             return code
-        for r in range(out.size):
-            J[r, column] = (pert[r] - out[r]) / delta
-        column += 1
     for which in range(2):
         for j in range(n):
             saved = args[which, j]
             delta = _perturbation(saved)
             args[which, j] = saved + delta
-            code = _point_residual(bc, interior, k, times, args[0], args[1], p, consts, pert)
+            code = _difference(bc, interior, k, times, args, p, consts, out, pert, delta, J,
+                               n_times + which * n + j)
             args[which, j] = saved
             if code != OK:
                 return code
-            for r in range(out.size):
-                J[r, column] = (pert[r] - out[r]) / delta
-            column += 1
     for j in range(p.size):
         saved = p[j]
         delta = _perturbation(saved)
         p[j] = saved + delta
-        code = _point_residual(bc, interior, k, times, args[0], args[1], p, consts, pert)
+        code = _difference(bc, interior, k, times, args, p, consts, out, pert, delta, J,
+                           n_times + 2 * n + j)
         p[j] = saved
         if code != OK:
             return code
-        for r in range(out.size):
-            J[r, column] = (pert[r] - out[r]) / delta
-        column += 1
     return OK
 
 
