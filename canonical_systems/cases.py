@@ -26,13 +26,16 @@ from .bang_bang import BangBangStructure, PontryaginCheck
 from .linear_models import LinearModel, linear_model
 from .parameters import ParameterError, validate_parameters
 from .deflection import solve_deflection_case
-from .structure import StructuredSolution, solve_structure
+from .structure import solve_structure
 
 #: Gain scaling at the start (h = 0) of the bandwidth homotopy: KP and KD of
 #: the PD motor loop (cases C, D) by BANDWIDTH**2 and BANDWIDTH (the motor's
 #: natural frequency times BANDWIDTH, same damping), KP of the PT1 loop
 #: (case B) by BANDWIDTH**2.
 BANDWIDTH = 2.0
+
+#: Smallest homotopy step before the continuation gives up.
+MIN_HOMOTOPY_STEP = 1e-3
 
 _LINEAR_CASES = ("A", "B", "C", "D")
 
@@ -154,42 +157,32 @@ def analytic_start(params: Mapping[str, float]) -> tuple[BangBangStructure, np.n
 
 
 def solve_linear_case(case: str, params: Mapping[str, Any]) -> CaseSolution:
-    """Solve case A, B, C or D by homotopy from the analytic case-A solution."""
+    """Solve case A, B, C or D by homotopy from the analytic case-A solution.
+
+    Every homotopy step starts from the previous step's structure and
+    switching times with the exact states and adjoints for those times
+    (:func:`.bang_bang.exact_guess`); structure repairs (inserted or dropped
+    switches) happen inside :func:`.structure.solve_structure`.
+    """
     started = time.perf_counter()
     umax, tf = float(params["umax"]), float(params["tf"])
     structure, times = analytic_start(params)
-    state: dict[str, Any] = {"structure": structure, "times": times, "last": None}
-
-    def solve_at(h: float, previous: sh.SolveResult | None) -> StructuredSolution:
-        model = homotopy_model(case, params, h)
-        guess = None if previous is None else previous.node_values
-        solution = solve_structure(model, umax, tf, state["structure"], state["times"],
-                                   state_guess=guess)
-        if guess is not None and not solution.result.success:
-            # The warm start's node layout may not fit the new stiffness.
-            solution = solve_structure(model, umax, tf, state["structure"],
-                                       previous.times)
-        return solution
-
-    steps = 0
-    h, step = 0.0, 1.0
-    solution = solve_at(0.0, None)
-    while solution.result.success and h < 1.0:
-        trial = solve_at(min(1.0, h + step), solution.result)
+    current = solve_structure(homotopy_model(case, params, 0.0), umax, tf, structure, times)
+    h, step, steps = 0.0, 1.0, 0
+    while current.result.success and h < 1.0:
+        target = min(1.0, h + step)
+        trial = solve_structure(homotopy_model(case, params, target), umax, tf,
+                                current.structure, current.result.times)
         steps += 1
         if trial.result.success:
-            h = min(1.0, h + step)
-            solution = trial
-            state["structure"], state["times"] = trial.structure, trial.result.times
-        else:
-            step /= 2.0
-            if step < 1e-4:
-                solution = trial
-                break
-    model = homotopy_model(case, params, 1.0)
-    return CaseSolution(case=case, params=dict(params), model=model,
-                        structure=solution.structure, result=solution.result,
-                        check=solution.check, homotopy_steps=steps,
+            h, current = target, trial
+            continue
+        step /= 2.0
+        if step < MIN_HOMOTOPY_STEP:
+            current = trial
+    return CaseSolution(case=case, params=dict(params), model=homotopy_model(case, params, 1.0),
+                        structure=current.structure, result=current.result,
+                        check=current.check, homotopy_steps=steps,
                         wall_time=time.perf_counter() - started)
 
 

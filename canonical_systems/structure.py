@@ -19,8 +19,7 @@ from scipy.optimize import brentq
 
 import shooting as sh
 
-from .bang_bang import (BangBangStructure, DeflectionConstraint, PontryaginCheck,
-                        bang_bang_problem, check_pontryagin)
+from .bang_bang import BangBangStructure, PontryaginCheck, bang_bang_problem, check_pontryagin
 from .linear_models import LinearModel
 
 #: Largest stiffness-scaled length of one shooting segment: the adjoints grow
@@ -114,34 +113,59 @@ def insert_switches(model: LinearModel, result: sh.SolveResult, new_times: list[
     return BangBangStructure.alternating(int(signs[0]), signs.size), times
 
 
+def remove_shortest_arc(structure: BangBangStructure, times: npt.NDArray[np.float64]
+                        ) -> tuple[BangBangStructure, npt.NDArray[np.float64]] | None:
+    """Pure switching structure without its shortest arc (the one Newton tried
+    to collapse).  A first or last arc simply disappears; an interior arc is
+    removed together with one neighbour's switch, merging the arcs of equal
+    sign around it.  None when only one arc is left."""
+    if structure.n_arcs < 2:
+        return None
+    k = int(np.argmin(np.diff(times)))
+    if k == 0:
+        keep_times = np.delete(times, 1)
+        signs = structure.signs[1:]
+    elif k == structure.n_arcs - 1:
+        keep_times = np.delete(times, k)
+        signs = structure.signs[:-1]
+    else:
+        keep_times = np.delete(times, [k, k + 1])
+        signs = structure.signs[:k] + structure.signs[k + 2:]
+    return BangBangStructure.alternating(signs[0], len(signs)), keep_times
+
+
 def solve_structure(model: LinearModel, umax: float, tf: float, structure: BangBangStructure,
-                    times: npt.ArrayLike, *, constraint: DeflectionConstraint | None = None,
-                    state_guess: sh.problem.StateGuess | None = None,
-                    mu_guess: npt.ArrayLike = (), method: sh.MultipleShooting | None = None
-                    ) -> StructuredSolution:
-    """Solve, check Pontryagin's conditions, insert missing switches, repeat."""
+                    times: npt.ArrayLike, *, state_guess: sh.problem.StateGuess | None = None,
+                    method: sh.MultipleShooting | None = None) -> StructuredSolution:
+    """Solve a pure switching structure and repair it until Pontryagin's
+    conditions hold: insert the switches the switching function asks for,
+    drop an arc that Newton collapses (status ``STRUCTURE_VIOLATED``)."""
     times = np.asarray(times, dtype=float)
     repairs = 0
     while True:
-        problem = bang_bang_problem(model, umax, tf, structure, times, constraint=constraint,
-                                    state_guess=state_guess, mu_guess=mu_guess)
+        problem = bang_bang_problem(model, umax, tf, structure, times, state_guess=state_guess)
         result = sh.solve(problem, method or shooting_method(model, times))
+        method = None
         if not result.success:
-            return StructuredSolution(result, structure, None, repairs)
-        check = check_pontryagin(model, umax, structure, result, constraint)
+            smaller = (remove_shortest_arc(structure, result.times)
+                       if result.status == sh.Status.STRUCTURE_VIOLATED else None)
+            if smaller is None or repairs >= MAX_REPAIRS:
+                return StructuredSolution(result, structure, None, repairs)
+            structure, times = smaller
+            state_guess = None
+            repairs += 1
+            continue
+        check = check_pontryagin(model, umax, structure, result)
         if check.ok:
             return StructuredSolution(result, structure, check, repairs)
         new = missing_switches(model, structure, result)
-        if not new or repairs >= MAX_REPAIRS or constraint is not None:
+        if not new or repairs >= MAX_REPAIRS:
             failed = replace(result, status=sh.Status.STRUCTURE_VIOLATED,
                              message=f"STRUCTURE_VIOLATED: {check.message}. "
-                                     f"{sh.STATUS_MESSAGES[sh.Status.STRUCTURE_VIOLATED]}",
-                             sol=result.sol)
+                                     f"{sh.STATUS_MESSAGES[sh.Status.STRUCTURE_VIOLATED]}")
             return StructuredSolution(failed, structure, check, repairs)
         structure, times = insert_switches(model, result, new)
         state_guess = _callable_guess(result)
-        mu_guess = result.parameters
-        method = None
         repairs += 1
 
 
