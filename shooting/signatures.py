@@ -31,7 +31,7 @@ from __future__ import annotations
 
 from typing import Callable
 
-from ._jit import njit, types
+from ._jit import JIT_ENABLED, njit, types
 
 _vec = types.float64[::1]
 
@@ -58,3 +58,42 @@ def boundary_kernel(function: Callable) -> Callable:
 def interior_kernel(function: Callable) -> Callable:
     """Compile ``function`` as an interior residual ``interior(k, times, yl, yr, p, c, out)``."""
     return njit(INTERIOR_SIGNATURE, cache=True)(function)
+
+
+class _CompiledAddress:
+    """A compiled user kernel as a first-class function with a cached address.
+
+    numba looks up the address of a dispatcher's C wrapper on *every* call of
+    a kernel that takes it as a first-class function argument (about 50 µs
+    per function and call here); this object, which implements numba's
+    wrapper-address protocol, looks it up once.
+    """
+
+    def __init__(self, function: Callable, signature) -> None:
+        from numba.experimental.function_type import _get_wrapper_address
+
+        self._function = function
+        self._signature = signature
+        self._address = _get_wrapper_address(function, signature)
+
+    def __wrapper_address__(self) -> int:
+        return self._address
+
+    def signature(self):
+        return self._signature
+
+    def __call__(self, *args):
+        return self._function(*args)
+
+
+def first_class(function: Callable, signature) -> Callable:
+    """``function`` ready to be passed to the solver kernels many times.
+
+    Without numba (``NUMBA_DISABLE_JIT=1``) the function itself.
+    """
+    if not JIT_ENABLED:
+        return function
+    from numba.experimental.function_type import WrapperAddressProtocol
+
+    WrapperAddressProtocol.register(_CompiledAddress)
+    return _CompiledAddress(function, signature)

@@ -56,6 +56,8 @@ def converge(system, z: npt.NDArray[np.float64], options: NewtonOptions, step_li
             code, F = system.residual(z)
             if code == OK and np.max(np.abs(F)) <= options.tol:
                 outcome.F = F
+                outcome.message = (f"converged in {iterations} iterations, |F| = "
+                                   f"{outcome.residual_norm:.2e} on a fresh step sequence")
                 return outcome
         outcome = newton_solve(system, z, options, step_limit, verbose)
         iterations += outcome.iterations

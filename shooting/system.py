@@ -17,6 +17,7 @@ from .layout import Layout
 from .linear_arcs import AffineArcPropagator
 from .method import AdaptiveRK, ExactLinear, Integrator
 from .problem import MPBVP
+from .signatures import BOUNDARY_SIGNATURE, INTERIOR_SIGNATURE, RHS_SIGNATURE, first_class
 from .solution import DenseSolution
 
 
@@ -33,6 +34,9 @@ class ShootingSystem:
     def __init__(self, problem: MPBVP, layout: Layout, integrator: Integrator) -> None:
         self.problem = problem
         self.layout = layout
+        self._rhs = first_class(problem.rhs, RHS_SIGNATURE)
+        self._boundary = first_class(problem.boundary, BOUNDARY_SIGNATURE)
+        self._interior = first_class(problem.interior, INTERIOR_SIGNATURE)
         self.integrator = integrator
         tab = integrator.butcher
         self._tableau = (np.ascontiguousarray(tab.A), tab.b, tab.c, bool(tab.fsal))
@@ -62,7 +66,7 @@ class ShootingSystem:
 
     def _common(self, z: npt.NDArray[np.float64]) -> tuple:
         lay = self.layout
-        return (self.problem.rhs, self.problem.boundary, self.problem.interior, z,
+        return (self._rhs, self._boundary, self._interior, z,
                 lay.n_states, lay.n_parameters, lay.p_col, lay.seg_arc, lay.time_col,
                 lay.fixed_times, self.grid, self.grid_offsets, lay.point_row, lay.point_size,
                 self.constants, *self._tableau)
@@ -74,7 +78,7 @@ class ShootingSystem:
         if code != OK:
             return code, 0
         code, nnz = assemble.assemble_segments(
-            self.problem.boundary, self.problem.interior, z, lay.n_states, lay.n_parameters,
+            self._boundary, self._interior, z, lay.n_states, lay.n_parameters,
             lay.p_col, lay.seg_arc, lay.time_col, lay.fixed_times, lay.point_row,
             lay.point_size, self.constants, y_end, S, F, with_jac, rows, cols, vals)
         return int(code), int(nnz)
@@ -85,9 +89,11 @@ class ShootingSystem:
         if self.exact is not None:
             empty_i = np.empty(0, dtype=np.int64)
             code, _ = self._exact(z, F, False, empty_i, empty_i, np.empty(0))
-            return code, F
-        code = assemble.evaluate_residual(*self._common(z), F, self.counter)
-        return int(code), F
+        else:
+            code = int(assemble.evaluate_residual(*self._common(z), F, self.counter))
+        if code != OK:
+            F.fill(np.nan)  # partly written: never report it as a residual
+        return code, F
 
     def jacobian(self, z: npt.NDArray[np.float64]
                  ) -> tuple[int, npt.NDArray[np.float64], sp.csc_matrix | None]:
@@ -103,6 +109,7 @@ class ShootingSystem:
             code, nnz = assemble.evaluate_jacobian(*self._common(z), F, rows, cols, vals,
                                                    self.counter)
         if code != OK:
+            F.fill(np.nan)
             return int(code), F, None
         J = sp.csc_matrix((vals[:nnz], (rows[:nnz], cols[:nnz])), shape=(n_z, n_z))
         return OK, F, J
@@ -124,7 +131,7 @@ class ShootingSystem:
         grid = np.empty(options.max_steps + lay.n_segments)
         offsets = np.empty(lay.n_segments + 1, dtype=np.int64)
         code = assemble.select_grids(
-            self.problem.rhs, z, lay.n_states, lay.n_parameters, lay.p_col, lay.seg_arc,
+            self._rhs, z, lay.n_states, lay.n_parameters, lay.p_col, lay.seg_arc,
             lay.time_col, lay.fixed_times, lay.seg_s0, lay.seg_s1, self.constants,
             tab[0], tab[1], tab[2], tab[3], self._error, self._error_order,
             float(options.rtol), float(options.atol), grid, offsets,
@@ -147,7 +154,7 @@ class ShootingSystem:
         y_start = np.empty((n_steps, lay.n_states))
         Q = np.empty((n_steps, lay.n_states, self._dense.shape[1]))
         code = assemble.record_dense(
-            self.problem.rhs, z, lay.n_states, lay.n_parameters, lay.p_col, lay.seg_arc,
+            self._rhs, z, lay.n_states, lay.n_parameters, lay.p_col, lay.seg_arc,
             lay.time_col, lay.fixed_times, self.grid, self.grid_offsets, self.constants,
             *self._tableau, self._dense, t_start, t_step, y_start, Q, self.counter)
         if code != OK:
