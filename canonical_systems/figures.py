@@ -59,12 +59,6 @@ STEP_CASES: tuple[str, ...] = ("A", "B", "C", "D")
 LATER_FIGURES: Mapping[str, str] = {
     "5": "case E (constrained deflection, Sec. 4)",
     "6": "case G (stiffness adjustment with constrained deflection, Sec. 5.2)",
-    "7": "case H (QA joint, Sec. 6.1)",
-    "8": "case H (QA joint, Sec. 6.1)",
-    "9": "case H (QA joint, Sec. 6.1)",
-    "10": "case H (QA joint with stiffness adjustment, Sec. 6.2)",
-    "11": "case H (QA joint with stiffness adjustment, Sec. 6.2)",
-    "A1": "case H (QA joint with stiffness adjustment, Appendix A)",
 }
 
 #: Figures of the paper that are not computed results.
@@ -372,6 +366,10 @@ def make_figure(number: str, out_dir: Path | str) -> list[Path]:
         If ``out_dir`` lies under ``data/reference/``.
     """
     key = _normalise(number)
+    from . import figures_h  # case H's figures (7-11, A1) live in their own module
+
+    if key in figures_h.FIGURES_H:
+        return figures_h.make_figure(key, out_dir)
     if key not in _FIGURES:
         if key in LATER_FIGURES:
             raise ParameterError(

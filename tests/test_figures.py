@@ -96,7 +96,7 @@ def test_figures_that_are_not_computed_raise_naming_the_figure(tmp_path, number,
 
 
 def test_every_later_figure_is_reported_not_implemented(tmp_path):
-    assert set(LATER_FIGURES) == {"5", "6", "7", "8", "9", "10", "11", "A1"}
+    assert set(LATER_FIGURES) == {"5", "6"}
     for number in LATER_FIGURES:
         with pytest.raises(ParameterError, match="not implemented yet"):
             make_figure(number, tmp_path)

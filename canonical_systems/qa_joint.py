@@ -1,0 +1,728 @@
+"""Case H, the DLR QA joint (paper Sec. 6): model, simulation and the indirect method.
+
+Two methods solve the same problem, maximise ``qdot(tf)`` from rest subject to
+``|theta_dot_d| <= umax`` and the deflection bound ``|phi| <= sigma`` (eq. 44):
+
+(a) the paper's: Nelder-Mead over the switching times of a bang-bang command
+    ("throwing with striking out once"), in
+    :mod:`canonical_systems.switching_time_optimization`;
+(b) ours: Pontryagin's canonical system (adjoints derived in
+    :mod:`.qa_joint_kernels`, docs/errata.md entries 15-17) as an MPBVP solved
+    by :func:`shooting.solve`.  Its arc structure is read off the solution of
+    (a): a bang-bang arc is split where the PD torque saturates
+    (``|tau_md| = tau_max``: saturation arcs with their own right-hand side),
+    and where the deflection touches the bound a contact point of the order-2
+    state constraint is inserted (jump of ``lam2``, ``lam4`` by ``+-mu``).
+    The converged extremal is checked against the maximum principle
+    (:func:`check_maximum_principle`).
+
+With ``adjust_stiffness`` the stiffness follows the ideal adjuster of eq. (47)
+from the moment ``t_b`` of maximal deflection on; the solution is method (a)
+with the adjuster in the loop, and the switching function
+``lam* = lam5/M - lam3/B`` of eq. (45) is computed on ``[t_b, tf]`` by the
+final-value problem of Appendix A (:func:`stiffness_switching_function`).
+
+:func:`solve_qa_case` is the entry point behind ``shooting solve H``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any, Mapping
+
+import numpy as np
+import numpy.typing as npt
+from scipy.integrate import solve_ivp
+
+import shooting as sh
+
+from .parameters import validate_parameters
+from .qa_joint_kernels import (CONTACT_LOWER, CONTACT_UPPER, N_HEAD, SATURATION, SWITCH,
+                               qa_boundary, qa_interior, qa_rhs, simulate)
+
+DEG = np.pi / 180.0
+#: Commanded motor speeds of the sweeps (Figs. 7, 8) [rad/s]: 65..200 deg/s.
+SPEED_RANGE = (65.0 * DEG, 200.0 * DEG)
+#: Stiffness presets of the sweeps [rad].
+PRESETS = tuple(d * DEG for d in (3.0, 5.0, 7.0, 9.0, 11.0, 13.0, 15.0))
+STATE_NAMES = ("theta_d", "theta", "thetadot", "q", "qdot")
+ADJOINT_NAMES = tuple(f"lambda{i}" for i in range(1, 6))
+#: Largest stiffness-scaled shooting segment: adjoints grow forward like
+#: exp(rho t) with rho the fastest motor pole, so one segment amplifies
+#: errors by at most e^SEGMENT_SPAN.
+SEGMENT_SPAN = 5.0
+#: Relative closeness to the bound at which a deflection maximum is a contact.
+CONTACT_RTOL = 1e-4
+#: lam* vanishes at t_b (measured -5e-6 of max|lam*| = 1/M there, from the
+#: step at which the simulated adjuster latches); values above
+#: -LAM_STAR_RTOL max|lam*| count as non-negative.
+LAM_STAR_RTOL = 1e-4
+
+
+# --------------------------------------------------------------------------- model
+
+def joint_torque(phi: npt.ArrayLike, sigma: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """Elastic joint torque of eq. (36) [N m] for deflection and preset [rad]."""
+    phi, sigma = np.asarray(phi, float), np.asarray(sigma, float)
+    return 40.0 * (np.exp(15.0 * (phi - sigma)) - np.exp(15.0 * (-phi - sigma)))
+
+
+def joint_stiffness(phi: npt.ArrayLike, sigma: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """``d tau_J / d phi`` [N m/rad] (the printed (A.2), (A.4) get it wrong, errata 15)."""
+    phi, sigma = np.asarray(phi, float), np.asarray(sigma, float)
+    return 600.0 * (np.exp(15.0 * (phi - sigma)) + np.exp(15.0 * (-phi - sigma)))
+
+
+def stored_energy(sigma: float) -> float:
+    """Elastic energy at the bound ``phi = sigma`` [J]: ``(8/3)(1 - e^{-15 sigma})^2``."""
+    return 8.0 / 3.0 * (1.0 - np.exp(-15.0 * sigma)) ** 2
+
+
+def simulation_constants(params: Mapping[str, Any]) -> npt.NDArray[np.float64]:
+    """Constants of :func:`.qa_joint_kernels.simulate`, shape (10,)."""
+    return np.array([params["M"], params["B"], params["KP"], params["KD"], params["umax"],
+                     params["tau_max"], params["sigma"], params["sigma_min"],
+                     params["sigma_max"], 0.0], dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class Simulation:
+    """A simulated bang-bang motion (RK4, fixed steps per arc).
+
+    Attributes
+    ----------
+    t : ndarray, shape (m,)
+        Times [s].
+    x : ndarray, shape (5, m)
+        States ``theta_d, theta, thetadot, q, qdot`` [rad, rad/s].
+    sigma : ndarray, shape (m,)
+        Stiffness preset along the motion [rad] (varies with the adjuster).
+    tau_md : ndarray, shape (m,)
+        Desired (unsaturated) PD motor torque [N m].
+    violation : float
+        ``max(|phi| - sigma)`` over the fixed-preset part [rad] (<= 0: feasible).
+    t_b : float
+        Start of the stiffness adjustment [s] (NaN without adjuster).
+    max_deflection : float
+        ``max |phi|`` [rad].
+    """
+
+    t: npt.NDArray[np.float64]
+    x: npt.NDArray[np.float64]
+    sigma: npt.NDArray[np.float64]
+    tau_md: npt.NDArray[np.float64]
+    violation: float
+    t_b: float
+    max_deflection: float
+
+    @property
+    def final_speed(self) -> float:
+        """``qdot(tf)`` [rad/s]."""
+        return float(self.x[4, -1])
+
+    @property
+    def deflection(self) -> npt.NDArray[np.float64]:
+        """``phi = theta - q`` [rad], shape (m,)."""
+        return self.x[1] - self.x[3]
+
+    @property
+    def joint_torque(self) -> npt.NDArray[np.float64]:
+        """``tau_J`` [N m], shape (m,)."""
+        return joint_torque(self.deflection, self.sigma)
+
+
+def simulate_command(params: Mapping[str, Any], times: npt.ArrayLike, signs: npt.ArrayLike,
+                     dt: float = 2e-4, adjust: bool | None = None) -> Simulation:
+    """Simulate the QA joint from rest under ``u = signs[k] umax`` on ``[times[k], times[k+1]]``.
+
+    Parameters
+    ----------
+    params : mapping
+        Case-H parameters (SI).
+    times : array_like, shape (N + 1,)
+        Non-decreasing arc boundaries from 0 to ``tf`` [s].
+    signs : array_like, shape (N,)
+        Command signs.
+    dt : float
+        Largest RK4 step [s].
+    adjust : bool, optional
+        Ideal stiffness adjuster (default ``params["adjust_stiffness"]``).
+    """
+    times = np.asarray(times, dtype=np.float64)
+    if adjust is None:
+        adjust = bool(params.get("adjust_stiffness", False))
+    steps = np.maximum(1, np.ceil(np.diff(times) / dt)).astype(np.int64)
+    traj = np.empty((int(steps.sum()) + 1, 8))
+    info = simulate(times, np.asarray(signs, dtype=np.float64), simulation_constants(params),
+                    steps, int(adjust), traj)
+    return Simulation(t=traj[:, 0].copy(), x=traj[:, 1:6].T.copy(), sigma=traj[:, 6].copy(),
+                      tau_md=traj[:, 7].copy(), violation=float(info[0]),
+                      t_b=float(info[1]) if info[1] >= 0 else float("nan"),
+                      max_deflection=float(info[2]))
+
+
+# ------------------------------------------------------------- canonical system (b)
+
+@dataclass(frozen=True)
+class QAStructure:
+    """Arc structure of an extremal of case H.
+
+    Attributes
+    ----------
+    signs : tuple of int, length N
+        Command sign per arc.
+    sats : tuple of int, length N
+        0 unsaturated PD torque, +-1 torque held at +-tau_max.
+    kinds : tuple of int, length N - 1
+        Interior points: ``SWITCH`` (0), ``SATURATION`` (2), contact +-1.
+    """
+
+    signs: tuple[int, ...]
+    sats: tuple[int, ...]
+    kinds: tuple[int, ...]
+
+    def __post_init__(self) -> None:
+        n = len(self.signs)
+        if len(self.sats) != n or len(self.kinds) != n - 1:
+            raise ValueError("sats needs one entry per arc, kinds one per interior point")
+        for k, kind in enumerate(self.kinds):
+            if kind == SWITCH and self.signs[k] == self.signs[k + 1]:
+                raise ValueError(f"interior point {k + 1} is a switch without a sign change")
+            if kind == SATURATION and (self.signs[k] != self.signs[k + 1]
+                                       or self.sats[k] == self.sats[k + 1]):
+                raise ValueError(f"interior point {k + 1}: a saturation junction changes the "
+                                 f"saturation and keeps the command")
+
+    @property
+    def n_arcs(self) -> int:
+        return len(self.signs)
+
+    @property
+    def n_contacts(self) -> int:
+        return sum(1 for kind in self.kinds if kind in (CONTACT_UPPER, CONTACT_LOWER))
+
+    def interior_sizes(self) -> tuple[int, ...]:
+        return tuple(12 if kind in (CONTACT_UPPER, CONTACT_LOWER) else 11 for kind in self.kinds)
+
+
+def pack_constants(params: Mapping[str, Any], structure: QAStructure) -> npt.NDArray[np.float64]:
+    """Constants ``c`` of the canonical kernels (layout in :mod:`.qa_joint_kernels`)."""
+    head = [params["M"], params["B"], params["KP"], params["KD"], params["umax"],
+            params["tau_max"], params["sigma"], structure.n_arcs]
+    assert len(head) == N_HEAD
+    return np.concatenate([head, structure.signs, structure.sats,
+                           structure.kinds]).astype(np.float64)
+
+
+def canonical_rhs_numpy(y: npt.NDArray[np.float64], sign: int, sat: int,
+                        params: Mapping[str, Any], sigma: float | None = None
+                        ) -> npt.NDArray[np.float64]:
+    """The canonical right-hand side in numpy (guesses and tests), shape (10,)."""
+    out = np.empty(10)
+    c = pack_constants({**params, "sigma": params["sigma"] if sigma is None else sigma},
+                       QAStructure((sign,), (sat,), ()))
+    qa_rhs(0, 0.0, np.ascontiguousarray(y, dtype=np.float64), np.zeros(0), c, out)
+    return out
+
+
+def hamiltonian_numpy(y: npt.NDArray[np.float64], u: float, params: Mapping[str, Any],
+                      sigma: float | None = None, terms: bool = False):
+    """``H = lam^T f(x, u)`` of eq. (39) with the saturation (38), any command ``u``.
+
+    With ``terms`` the five products ``lam_i f_i`` are returned instead, shape (5,).
+    """
+    M, B, KP, KD = params["M"], params["B"], params["KP"], params["KD"]
+    sig = params["sigma"] if sigma is None else sigma
+    x, lam = y[:5], y[5:]
+    tau_j = float(joint_torque(x[1] - x[3], sig))
+    tau = np.clip(KD * (u - x[2]) + KP * (x[0] - x[1]), -params["tau_max"], params["tau_max"])
+    f = np.array([u, x[2], (tau - tau_j) / B, x[4], tau_j / M])
+    return lam * f if terms else float(lam @ f)
+
+
+def structure_from_simulation(params: Mapping[str, Any], times: npt.ArrayLike,
+                              signs: npt.ArrayLike, dt: float = 1e-5
+                              ) -> tuple[QAStructure, npt.NDArray[np.float64]]:
+    """Arc structure and arc boundaries of a simulated bang-bang motion.
+
+    Every bang-bang arc is split at the entries into and exits from torque
+    saturation (sign changes of ``|tau_md| - tau_max``, refined linearly); a
+    deflection maximum within ``CONTACT_RTOL`` of the bound becomes a contact
+    point.  Arcs of zero length (coincident switching times) are dropped.
+    """
+    times = np.asarray(times, dtype=float)
+    signs = np.asarray(signs, dtype=int)
+    keep = np.diff(times) > 1e-12
+    times = np.concatenate([times[:-1][keep], [times[-1]]])
+    signs = signs[keep]
+    merged_t, merged_s = [times[0]], [signs[0]]
+    for t, s in zip(times[1:-1], signs[1:]):
+        if s == merged_s[-1]:
+            continue
+        merged_t.append(t)
+        merged_s.append(s)
+    times = np.array(merged_t + [times[-1]])
+    signs = np.array(merged_s)
+    sim = simulate_command(params, times, signs, dt=dt, adjust=False)
+    tau_max, sigma = params["tau_max"], params["sigma"]
+    points = []   # (time, kind, arc sign after, sat after)
+    for k, s in enumerate(signs):
+        lo, hi = times[k], times[k + 1]
+        inside = (sim.t > lo) & (sim.t <= hi)
+        t = sim.t[inside]
+        tau = sim.tau_md[inside]
+        sat = np.where(tau >= tau_max, 1, np.where(tau <= -tau_max, -1, 0))
+        if k > 0:
+            points.append((lo, SWITCH, int(s), int(sat[0])))
+        else:
+            start_sat = int(sat[0])
+        for i in np.nonzero(np.diff(sat))[0]:
+            # linear refinement of |tau_md| = tau_max between samples i and i+1
+            level = tau_max * (sat[i + 1] if sat[i + 1] != 0 else sat[i])
+            w = (level - tau[i]) / (tau[i + 1] - tau[i])
+            points.append((t[i] + w * (t[i + 1] - t[i]), SATURATION, int(s), int(sat[i + 1])))
+    # contact points: interior maxima of |phi| at the bound
+    phi = sim.deflection
+    a = np.abs(phi)
+    for i in np.nonzero((a[1:-1] >= a[:-2]) & (a[1:-1] > a[2:]))[0] + 1:
+        if a[i] >= sigma * (1.0 - CONTACT_RTOL):
+            # vertex of the parabola through three samples
+            y0, y1, y2 = a[i - 1], a[i], a[i + 1]
+            h = sim.t[i + 1] - sim.t[i]
+            shift = 0.5 * h * (y0 - y2) / (y0 - 2 * y1 + y2)
+            points.append((sim.t[i] + shift, int(np.sign(phi[i])), None, None))
+    points.sort(key=lambda p: p[0])
+    arc_signs, arc_sats, kinds, bounds = [int(signs[0])], [start_sat], [], [times[0]]
+    for t, kind, s, sat in points:
+        if kind in (CONTACT_UPPER, CONTACT_LOWER):
+            s, sat = arc_signs[-1], arc_sats[-1]
+        elif kind == SATURATION and s == arc_signs[-1] and sat == arc_sats[-1]:
+            continue
+        kinds.append(kind)
+        arc_signs.append(s)
+        arc_sats.append(sat)
+        bounds.append(t)
+    bounds.append(times[-1])
+    return QAStructure(tuple(arc_signs), tuple(arc_sats), tuple(kinds)), np.array(bounds)
+
+
+def adjoint_guess(params: Mapping[str, Any], structure: QAStructure,
+                  times: npt.NDArray[np.float64], sim: Simulation,
+                  mu: npt.ArrayLike = ()) -> npt.NDArray[np.float64]:
+    """Adjoints along a simulated motion by the final-value problem, shape (5, m).
+
+    ``lam(tf) = e5`` integrated backwards (Radau) with the states interpolated
+    from ``sim``, jumping by ``-mu s (e2 - e4)`` across contact points (going
+    backwards).  Exact for the structure's arcs up to the interpolation.
+    """
+    from scipy.interpolate import interp1d
+    x_of = interp1d(sim.t, sim.x, kind="cubic", assume_sorted=True)
+    lam = np.zeros(5)
+    lam[4] = 1.0
+    mu = list(np.asarray(mu, dtype=float))
+    ranks = [k for k, kind in enumerate(structure.kinds) if kind in (CONTACT_UPPER, CONTACT_LOWER)]
+    out = np.zeros((5, sim.t.size))
+    out[:, -1] = lam
+    for k in range(structure.n_arcs - 1, -1, -1):
+        a, b = times[k], times[k + 1]
+
+        def rhs(t, l, k=k):
+            y = np.concatenate([x_of(min(max(t, sim.t[0]), sim.t[-1])), l])
+            return canonical_rhs_numpy(y, structure.signs[k], structure.sats[k], params)[5:]
+
+        mask = (sim.t >= a) & (sim.t <= b)
+        t_eval = sim.t[mask][::-1]
+        run = solve_ivp(rhs, (b, a), lam, method="Radau", t_eval=t_eval, rtol=1e-10,
+                        atol=1e-12)
+        out[:, np.nonzero(mask)[0][::-1]] = run.y
+        lam = run.y[:, -1].copy() if run.y.shape[1] else lam
+        if k > 0 and (k - 1) in ranks:
+            kind = structure.kinds[k - 1]
+            m = mu[ranks.index(k - 1)] if mu else 0.0
+            lam[1] -= m * kind
+            lam[3] += m * kind
+    return out
+
+
+def shooting_method(params: Mapping[str, Any], times: npt.ArrayLike, rtol: float = 1e-10,
+                    tol: float = 1e-9) -> sh.MultipleShooting:
+    """Multiple shooting with segments no longer than ``SEGMENT_SPAN / rho``.
+
+    ``rho = (KD + sqrt(KD^2 - 4 KP B)) / (2 B)`` is the fastest motor pole
+    (for an underdamped loop ``sqrt(KP / B)``).
+    """
+    KP, KD, B = params["KP"], params["KD"], params["B"]
+    disc = KD ** 2 - 4 * KP * B
+    rho = (KD + np.sqrt(disc)) / (2 * B) if disc > 0 else np.sqrt(KP / B)
+    span = SEGMENT_SPAN / rho
+    nodes = tuple(max(1, int(np.ceil(length / span))) for length in np.diff(times))
+    return sh.MultipleShooting(nodes=nodes, integrator=sh.AdaptiveRK(rtol=rtol, atol=1e-12),
+                               newton=sh.NewtonOptions(tol=tol, max_iterations=60))
+
+
+def canonical_problem(params: Mapping[str, Any], structure: QAStructure,
+                      times: npt.ArrayLike, sim: Simulation, mu_guess: npt.ArrayLike = ()
+                      ) -> sh.MPBVP:
+    """The MPBVP of case H for a fixed arc structure, guessed from a simulation."""
+    times = np.asarray(times, dtype=float)
+    mu = np.asarray(mu_guess, dtype=float)
+    if mu.size != structure.n_contacts:
+        mu = np.zeros(structure.n_contacts)
+    lam = adjoint_guess(params, structure, times, sim, mu)
+    y_all = np.vstack([sim.x, lam])
+
+    def guess(t: float, arc: int) -> npt.NDArray[np.float64]:
+        return np.array([np.interp(t, sim.t, row) for row in y_all])
+
+    return sh.MPBVP(rhs=qa_rhs, boundary=qa_boundary, interior=qa_interior, n_states=10,
+                    n_arcs=structure.n_arcs, n_boundary=10,
+                    interior_sizes=structure.interior_sizes(), t0=0.0,
+                    tf=float(params["tf"]), n_parameters=structure.n_contacts,
+                    constants=pack_constants(params, structure),
+                    guess=sh.Guess(times=times, y=guess, parameters=mu),
+                    state_names=STATE_NAMES + ADJOINT_NAMES)
+
+
+@dataclass(frozen=True)
+class MaximumPrincipleCheck:
+    """Necessary conditions on a converged extremal of case H.
+
+    Attributes
+    ----------
+    ok : bool
+    message : str
+    worst_h_gap : float
+        ``max_t (max_u H(u) - H(u*(t))) / max_t sum_i |lam_i f_i|`` over ``u`` in
+        ``{-umax, umax, u at |tau_md| = tau_max}`` (0 when the command maximises H).
+    hamiltonian_spread : float
+        Spread of ``H`` along the solution (autonomous: constant), same scale.
+    max_violation : float
+        ``max |phi| - sigma`` [rad].
+    min_multiplier : float
+        Smallest contact multiplier (must be >= 0).
+    """
+
+    ok: bool
+    message: str
+    worst_h_gap: float
+    hamiltonian_spread: float
+    max_violation: float
+    min_multiplier: float
+
+
+def _candidate_controls(y: npt.NDArray[np.float64], params: Mapping[str, Any]) -> list[float]:
+    umax, KP, KD, tau_max = params["umax"], params["KP"], params["KD"], params["tau_max"]
+    base = -KD * y[2] + KP * (y[0] - y[1])
+    cands = [-umax, umax]
+    for level in (-tau_max, tau_max):
+        u = (level - base) / KD
+        if -umax < u < umax:
+            cands.append(u)
+    return cands
+
+
+def check_maximum_principle(params: Mapping[str, Any], structure: QAStructure,
+                            result: sh.SolveResult, n_points: int = 3001,
+                            h_tol: float = 1e-6, constraint_tol: float = 1e-8
+                            ) -> MaximumPrincipleCheck:
+    """Sample the extremal strictly inside every arc and test Pontryagin's conditions.
+
+    The command of each arc must maximise ``H`` over ``[-umax, umax]``; since
+    ``H(u)`` is piecewise linear with kinks where ``|tau_md| = tau_max``, the
+    maximum is at ``+-umax`` or a kink, so those candidates suffice.
+    """
+    times = result.times
+    tf = times[-1]
+    gaps, hs, scales, sat_errors = [], [], [], []
+    for k in range(structure.n_arcs):
+        a, b = times[k], times[k + 1]
+        m = max(8, int(n_points * (b - a) / tf))
+        t = a + (b - a) * (np.arange(m) + 0.5) / m
+        y = result.sol(t)
+        u_arc = structure.signs[k] * params["umax"]
+        tau_md = (params["KD"] * (u_arc - y[2]) + params["KP"] * (y[0] - y[1]))
+        tau_md = tau_md / params["tau_max"]
+        if structure.sats[k] == 0:
+            sat_errors.append(float(np.max(np.abs(tau_md))) - 1.0)
+        else:
+            sat_errors.append(1.0 - float(np.min(structure.sats[k] * tau_md)))
+        for j in range(m):
+            h_arc = hamiltonian_numpy(y[:, j], u_arc, params)
+            scales.append(float(np.sum(np.abs(hamiltonian_numpy(y[:, j], u_arc, params,
+                                                                   terms=True)))))
+            h_best = max(hamiltonian_numpy(y[:, j], u, params)
+                         for u in _candidate_controls(y[:, j], params))
+            gaps.append(h_best - h_arc)
+            hs.append(h_arc)
+    hs = np.array(hs)
+    scale = max(max(scales), 1e-300)
+    worst = float(np.max(gaps)) / scale
+    spread = float((hs.max() - hs.min()) / scale)
+    tt = np.linspace(0.0, tf, 4 * n_points)
+    yy = result.sol(tt)
+    violation = float(np.max(np.abs(yy[1] - yy[3])) - params["sigma"])
+    mu_min = float(np.min(result.parameters)) if result.parameters.size else 0.0
+    problems = []
+    if max(sat_errors) > 1e-6:
+        problems.append(f"an arc leaves its torque-saturation mode (by {max(sat_errors):.2e} "
+                        f"tau_max)")
+    if worst > h_tol:
+        problems.append(f"the command does not maximise H (gap {worst:.2e} of max|H|)")
+    if spread > 1e-6:
+        problems.append(f"H is not constant (spread {spread:.2e})")
+    if violation > constraint_tol:
+        problems.append(f"the deflection bound is violated by {violation:.2e} rad")
+    if mu_min < -1e-8:
+        problems.append(f"a contact multiplier is negative ({mu_min:.3e})")
+    message = "; ".join(problems) if problems else (
+        f"H gap {worst:.1e}, H spread {spread:.1e}, constraint margin {-violation:.1e} rad")
+    return MaximumPrincipleCheck(not problems, message, worst, spread, violation, mu_min)
+
+
+def solve_indirect(params: Mapping[str, Any], times: npt.ArrayLike, signs: npt.ArrayLike,
+                   method: sh.MultipleShooting | None = None):
+    """Method (b) started from a bang-bang command (e.g. the result of method (a)).
+
+    Returns
+    -------
+    result : shooting.SolveResult
+        ``STRUCTURE_VIOLATED`` when the converged extremal fails
+        :func:`check_maximum_principle`.
+    structure : QAStructure
+    check : MaximumPrincipleCheck or None
+    """
+    structure, bounds = structure_from_simulation(params, times, signs)
+    sim = simulate_command(params, bounds, structure.signs, dt=1e-5, adjust=False)
+    problem = canonical_problem(params, structure, bounds, sim)
+    result = sh.solve(problem, method or shooting_method(params, bounds))
+    if not result.success:
+        return result, structure, None
+    check = check_maximum_principle(params, structure, result)
+    if not check.ok:
+        result = replace(result, status=sh.Status.STRUCTURE_VIOLATED,
+                         message=f"STRUCTURE_VIOLATED: {check.message}. "
+                                 f"{sh.STATUS_MESSAGES[sh.Status.STRUCTURE_VIOLATED]}")
+    return result, structure, check
+
+
+# ------------------------------------------------------------ stiffness adjustment
+
+def stiffness_switching_function(params: Mapping[str, Any], sim: Simulation,
+                                 variant: str = "constrained", n_points: int = 801
+                                 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64],
+                                            npt.NDArray[np.float64]]:
+    """``lam* = lam5/M - lam3/B`` of eq. (45) on ``[t_b, tf]`` (Appendix A).
+
+    The adjoints are the final-value problem ``lam(tf) = e5`` along the
+    simulated motion with the adjuster, integrated backwards (Radau).  The
+    saturation mode at each time is read off ``sim.tau_md``.
+
+    Parameters
+    ----------
+    variant : {"constrained", "paper"}
+        ``"paper"``: Appendix A, ``tau_J'`` the partial derivative at the
+        current ``sigma(t)`` (corrected as in errata 15-17).  ``"constrained"``:
+        while the adjuster holds ``sigma = phi`` the bound (44) is active as a
+        mixed constraint; its multiplier ``nu = 15 lam* tau_J >= 0`` adds to
+        ``lam2'``, ``lam4'``, i.e. ``tau_J'`` is the total derivative of
+        ``tau_J(phi, phi) = 40 (1 - e^{-30 phi})``, ``1200 e^{-30 phi}``.
+
+    Returns
+    -------
+    t : ndarray, shape (n_points,)
+    lam_star : ndarray, shape (n_points,)
+    lam : ndarray, shape (5, n_points)
+    """
+    from scipy.interpolate import interp1d
+    if not np.isfinite(sim.t_b):
+        raise ValueError("the simulation has no stiffness adjustment (t_b is NaN)")
+    M, B, KP, KD, tau_max = (params[k] for k in ("M", "B", "KP", "KD", "tau_max"))
+    x_of = interp1d(sim.t, sim.x, kind="linear", assume_sorted=True)
+    s_of = interp1d(sim.t, sim.sigma, kind="linear", assume_sorted=True)
+    tau_of = interp1d(sim.t, sim.tau_md, kind="linear", assume_sorted=True)
+    smin, smax = params["sigma_min"], params["sigma_max"]
+
+    def rhs(t, lam):
+        x = x_of(t)
+        sig = float(s_of(t))
+        phi = x[1] - x[3]
+        e1, e2 = np.exp(15 * (phi - sig)), np.exp(15 * (-phi - sig))
+        dtau = 600.0 * (e1 + e2)
+        if variant == "constrained" and t >= sim.t_b and smin < phi < smax:
+            dtau = 1200.0 * np.exp(-30.0 * phi)
+        unsat = abs(float(tau_of(t))) < tau_max
+        kp, kd = (KP, KD) if unsat else (0.0, 0.0)
+        lam_star = lam[4] / M - lam[2] / B
+        return [-lam[2] * kp / B, lam[2] * kp / B - lam_star * dtau,
+                -lam[1] + lam[2] * kd / B, lam_star * dtau, -lam[3]]
+
+    if variant not in ("constrained", "paper"):
+        raise ValueError(f"variant must be 'constrained' or 'paper', got {variant!r}")
+    tf = float(sim.t[-1])
+    t = np.linspace(tf, sim.t_b, n_points)
+    run = solve_ivp(rhs, (tf, sim.t_b), [0, 0, 0, 0, 1.0], method="Radau", t_eval=t,
+                    rtol=1e-10, atol=1e-12, max_step=1e-3)
+    lam = run.y[:, ::-1]
+    return t[::-1], lam[4] / M - lam[2] / B, lam
+
+
+# ------------------------------------------------------------------ case solution
+
+@dataclass(frozen=True)
+class QASolution:
+    """A solved case H, with the interface of :class:`canonical_systems.cases.CaseSolution`.
+
+    Attributes
+    ----------
+    case : str
+        ``"H"``.
+    params : dict
+        All parameter values (SI).
+    result : shooting.SolveResult
+        Method (b) (fixed preset) or a result wrapping method (a) with the
+        adjuster (``iterations = 0``, no dense solution).
+    structure : QAStructure or None
+        Arc structure of method (b).
+    direct : SwitchingTimeResult
+        Method (a), the paper's switching-time optimisation.
+    check : MaximumPrincipleCheck or None
+        Necessary conditions on the extremal of (b).
+    lam_star_min : float
+        ``min lam*`` over the adjustment interval (NaN without adjuster).
+    wall_time : float
+        Seconds for the whole case.
+    """
+
+    case: str
+    params: dict[str, Any]
+    result: sh.SolveResult
+    structure: QAStructure | None
+    direct: Any
+    check: MaximumPrincipleCheck | None = None
+    lam_star_min: float = float("nan")
+    wall_time: float = 0.0
+    boundary_arcs: list[tuple[float, float]] = field(default_factory=list)
+
+    @property
+    def objective(self) -> float:
+        """``qdot(tf)`` [rad/s] of method (b) when solved, else of method (a)."""
+        if self.result.sol is not None:
+            return float(self.result.sol(self.result.final_time)[4])
+        return float(self.direct.objective)
+
+    def _interior(self, kinds: tuple[int, ...]) -> list[float]:
+        if self.structure is None or self.result.sol is None:
+            return []
+        return [float(t) for t, kind in zip(self.result.switching_times, self.structure.kinds)
+                if kind in kinds]
+
+    @property
+    def switching_times(self) -> list[float]:
+        """Command switches [s]."""
+        if self.structure is None or self.result.sol is None:
+            return self.direct.switching_times
+        return self._interior((SWITCH,))
+
+    @property
+    def contact_points(self) -> list[float]:
+        """Contact points of the deflection bound [s]."""
+        return self._interior((CONTACT_UPPER, CONTACT_LOWER))
+
+    @property
+    def saturation_junctions(self) -> list[float]:
+        """Entries into and exits from motor-torque saturation [s]."""
+        return self._interior((SATURATION,))
+
+    def trajectory(self, n_points: int = 2001) -> dict[str, npt.NDArray[np.float64]]:
+        """``t``, states, adjoints, ``u`` and ``sigma`` (the switching function).
+
+        ``sigma`` is ``dH/du``: ``lam1 + (KD/B) lam3`` on unsaturated arcs,
+        ``lam1`` on saturated ones.  Without a shooting solution (stiffness
+        adjuster) the adjoints are the final-value problem of Appendix A on
+        ``[t_b, tf]`` and NaN before ``t_b``.
+        """
+        p = self.params
+        if self.result.sol is not None:
+            t = np.union1d(np.linspace(0.0, self.result.final_time, n_points), self.result.times)
+            y = self.result.sol(t)
+            arc = np.clip(np.searchsorted(self.result.times, t, side="right") - 1, 0,
+                          self.structure.n_arcs - 1)
+            signs = np.asarray(self.structure.signs, float)[arc]
+            sats = np.asarray(self.structure.sats, float)[arc]
+        else:
+            sim = self.direct.simulation
+            t = np.linspace(0.0, sim.t[-1], n_points)
+            x = np.array([np.interp(t, sim.t, row) for row in sim.x])
+            lam = np.full((5, t.size), np.nan)
+            if np.isfinite(sim.t_b):
+                tl, _, la = stiffness_switching_function(p, sim)
+                inside = t >= sim.t_b
+                lam[:, inside] = np.array([np.interp(t[inside], tl, row) for row in la])
+            y = np.vstack([x, lam])
+            times = self.direct.times
+            arc = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(self.direct.signs) - 1)
+            signs = np.asarray(self.direct.signs, float)[arc]
+            tau = np.interp(t, sim.t, sim.tau_md)
+            sats = np.where(np.abs(tau) >= p["tau_max"], np.sign(tau), 0.0)
+        columns = {"t": t}
+        for name, row in zip(STATE_NAMES + ADJOINT_NAMES, y):
+            columns[name] = row
+        columns["u"] = signs * p["umax"]
+        columns["sigma"] = y[5] + np.where(sats == 0, p["KD"] / p["B"], 0.0) * y[7]
+        return columns
+
+
+def _wrap_direct(direct, message: str, status: sh.Status) -> sh.SolveResult:
+    """A :class:`shooting.SolveResult` reporting a method-(a) solution (no Newton)."""
+    return sh.SolveResult(status=status, message=message, times=direct.times.copy(),
+                          parameters=np.zeros(0), node_times=direct.times[:-1].copy(),
+                          node_values=np.zeros((direct.times.size - 1, 10)), sol=None,
+                          residual_norm=float("nan"), iterations=0, jacobian_evaluations=0,
+                          function_evaluations=direct.evaluations,
+                          wall_time=direct.wall_time, segments_per_arc=(1,) * len(direct.signs))
+
+
+def solve_qa_case(params: Mapping[str, Any], direct=None) -> QASolution:
+    """Solve case H: method (a), then method (b) from it (fixed preset).
+
+    Parameters
+    ----------
+    params : mapping
+        Case-H parameters (validated here).
+    direct : SwitchingTimeResult, optional
+        A method-(a) solution to start from (skips the Nelder-Mead run).
+
+    Returns
+    -------
+    QASolution
+        With ``adjust_stiffness`` the result wraps method (a) with the ideal
+        adjuster; its status is ``STRUCTURE_VIOLATED`` if ``lam* < 0`` on
+        ``[t_b, tf]`` (eq. 45 then asks for the opposite adjustment).
+    """
+    from .switching_time_optimization import optimize_switching_times
+    started = time.perf_counter()
+    params = validate_parameters("H", params)
+    if direct is None:
+        direct = optimize_switching_times(params)
+    if params["adjust_stiffness"]:
+        sim = direct.simulation
+        if not np.isfinite(sim.t_b):
+            result = _wrap_direct(direct, "STRUCTURE_VIOLATED: the deflection never starts to "
+                                  "decrease on the last arc, so the adjuster of eq. (47) never "
+                                  "acts.", sh.Status.STRUCTURE_VIOLATED)
+            return QASolution("H", dict(params), result, None, direct,
+                              wall_time=time.perf_counter() - started)
+        _, lam_star, _ = stiffness_switching_function(params, sim)
+        low = float(np.min(lam_star))
+        ok = low >= -LAM_STAR_RTOL * float(np.max(np.abs(lam_star)))
+        status = sh.Status.CONVERGED if ok else sh.Status.STRUCTURE_VIOLATED
+        message = (f"{status.name}: Nelder-Mead over the switching times with the ideal "
+                   f"stiffness adjuster of eq. (47) from t_b = {sim.t_b:.6g} s "
+                   f"({direct.evaluations} simulations); lam* = lam5/M - lam3/B "
+                   f"{'>= 0' if ok else '< 0'} on [t_b, tf] (min {low:.4g}).")
+        return QASolution("H", dict(params), _wrap_direct(direct, message, status), None,
+                          direct, lam_star_min=low, wall_time=time.perf_counter() - started)
+    result, structure, check = solve_indirect(params, direct.times, direct.signs)
+    return QASolution("H", dict(params), result, structure, direct, check,
+                      wall_time=time.perf_counter() - started)

@@ -1,0 +1,243 @@
+"""Compiled kernels of case H, the DLR QA joint (paper Sec. 6, eqs. 36-39).
+
+States ``x = [theta_d, theta, thetadot, q, qdot]`` (indices 0..4), control
+``u = theta_dot_d``, deflection ``phi = theta - q``::
+
+    tau_J(phi, sigma) = 40 (exp(15 (phi - sigma)) - exp(15 (-phi - sigma)))    (36)
+    tau_md = KD (u - thetadot) + KP (theta_d - theta),   sat at +-tau_max       (38)
+    x' = [u, thetadot, (sat(tau_md) - tau_J) / B, qdot, tau_J / M]            (37)
+
+Two groups of kernels, four compiled functions in all:
+
+* :func:`simulate` -- fixed-step RK4 of the model for a bang-bang command
+  (the switching-time optimisation, method (a), and all simulated curves),
+  optionally with the ideal stiffness adjuster of eq. (47).
+* :func:`qa_rhs`, :func:`qa_boundary`, :func:`qa_interior` -- the canonical
+  system ``y = [x, lam]`` (10,) of the indirect method (b) with the generic
+  signatures of :mod:`shooting.signatures`.
+
+Constants ``c`` of the canonical kernels (built by
+:func:`canonical_systems.qa_joint.pack_constants`)::
+
+    [M, B, KP, KD, umax, tau_max, sigma, n_arcs,
+     sign_0 .. sign_{N-1}, sat_0 .. sat_{N-1}, kind_1 .. kind_{N-1}]
+
+``sign_k`` is the command ``u = sign_k umax`` of arc ``k``; ``sat_k`` is 0
+(PD torque unsaturated) or ``+-1`` (motor torque held at ``+-tau_max``).
+``kind_k`` of interior point ``k``: 0 a control switch (H continuous), 2 a
+saturation junction (``tau_md = +-tau_max``, same command on both sides),
+``+-1`` a contact point of ``+-phi <= sigma`` (order 2: ``S = S' = 0`` and
+``lam(t+) = lam(t-) + mu s (e2 - e4)``, ``mu >= 0`` an unknown parameter).
+
+The adjoints are ``lam' = -dH/dx`` of ``H = lam^T f`` (eq. 39, corrected in
+docs/errata.md, entries 15-17)::
+
+    lam1' = -lam3 KP/B                         (0 when saturated)
+    lam2' =  lam3 (KP + tau_J')/B - lam5 tau_J'/M   (KP term 0 when saturated)
+    lam3' = -lam2 + lam3 KD/B                  (KD term 0 when saturated)
+    lam4' = (lam5/M - lam3/B) tau_J'
+    lam5' = -lam4
+
+with ``tau_J' = d tau_J / d phi = 600 (exp(15 (phi - sigma)) + exp(15 (-phi - sigma)))``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from shooting import boundary_kernel, interior_kernel, rhs_kernel
+from shooting._jit import njit
+
+#: Number of leading scalar constants before the per-arc tables.
+N_HEAD = 8
+#: Interior-point kinds.
+SWITCH, SATURATION, CONTACT_UPPER, CONTACT_LOWER = 0, 2, 1, -1
+
+
+@njit(cache=True)
+def simulate(times, signs, c, steps, adjust, traj):
+    """Integrate the QA-joint model from rest by RK4 for a bang-bang command.
+
+    Parameters
+    ----------
+    times : ndarray, shape (N + 1,)
+        Arc boundaries ``0 = t_0 <= t_1 <= ... <= t_N = tf`` [s].
+    signs : ndarray, shape (N,)
+        Command sign on each arc (``u = signs[k] umax``).
+    c : ndarray, shape (10,)
+        ``[M, B, KP, KD, umax, tau_max, sigma, sigma_min, sigma_max, unused]``.
+    steps : ndarray of int64, shape (N,)
+        RK4 steps on each arc (``>= 1``; arcs of zero length are skipped).
+    adjust : int
+        1: ideal stiffness adjuster of eq. (47) from the moment ``t_b`` the
+        deflection starts to decrease on the last arc (``sigma = clip(phi,
+        sigma_min, sigma_max)``); 0: fixed preset ``sigma``.
+    traj : ndarray, shape (sum(steps) + 1, 8)
+        Output rows ``[t, x1..x5, sigma(t), tau_md]``.
+
+    Returns
+    -------
+    info : ndarray, shape (3,)
+        ``[max(|phi| - sigma) over the fixed-preset part, t_b (or -1), max |phi|]``.
+    """
+    M, B, KP, KD, umax, tau_max, sig0 = c[0], c[1], c[2], c[3], c[4], c[5], c[6]
+    smin, smax = c[7], c[8]
+    x = np.zeros(5)
+    for i in range(5):
+        traj[0, 1 + i] = 0.0
+    traj[0, 0] = times[0]
+    traj[0, 6] = sig0
+    traj[0, 7] = 0.0
+    n_arcs = signs.size
+    row = 0
+    latched = False
+    t_b = -1.0
+    worst = -1e300
+    phimax = 0.0
+    k1 = x.copy()
+    k2 = x.copy()
+    k3 = x.copy()
+    k4 = x.copy()
+    tmp = x.copy()
+    for arc in range(n_arcs):
+        u = signs[arc] * umax
+        n = steps[arc]
+        h = (times[arc + 1] - times[arc]) / n
+        for j in range(n):
+            if adjust == 1 and not latched and arc == n_arcs - 1 and x[1] - x[3] > 0.0 \
+                    and x[2] - x[4] < 0.0:
+                latched = True
+                t_b = traj[row, 0]
+            for stage in range(4):
+                if stage == 0:
+                    for i in range(5):
+                        tmp[i] = x[i]
+                elif stage == 3:
+                    for i in range(5):
+                        tmp[i] = x[i] + h * k3[i]
+                else:
+                    prev = k1 if stage == 1 else k2
+                    for i in range(5):
+                        tmp[i] = x[i] + 0.5 * h * prev[i]
+                out = k1 if stage == 0 else (k2 if stage == 1 else (k3 if stage == 2 else k4))
+                phi = tmp[1] - tmp[3]
+                sig = sig0
+                if latched:
+                    sig = min(max(phi, smin), smax)
+                tau_j = 40.0 * (math.exp(15.0 * (phi - sig)) - math.exp(15.0 * (-phi - sig)))
+                tau = KD * (u - tmp[2]) + KP * (tmp[0] - tmp[1])
+                tau = min(max(tau, -tau_max), tau_max)
+                out[0] = u
+                out[1] = tmp[2]
+                out[2] = (tau - tau_j) / B
+                out[3] = tmp[4]
+                out[4] = tau_j / M
+            row += 1
+            for i in range(5):
+                x[i] = x[i] + h / 6.0 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+                traj[row, 1 + i] = x[i]
+            traj[row, 0] = times[arc] + (j + 1) * h
+            phi = x[1] - x[3]
+            sig = sig0
+            if latched:
+                sig = min(max(phi, smin), smax)
+            else:
+                worst = max(worst, abs(phi) - sig0)
+            phimax = max(phimax, abs(phi))
+            traj[row, 6] = sig
+            traj[row, 7] = KD * (u - x[2]) + KP * (x[0] - x[1])
+    info = np.empty(3)
+    info[0] = worst
+    info[1] = t_b
+    info[2] = phimax
+    return info
+
+
+@rhs_kernel
+def qa_rhs(arc, t, y, p, c, out):
+    M, B, KP, KD, umax, tau_max, sig = c[0], c[1], c[2], c[3], c[4], c[5], c[6]
+    n_arcs = int(c[7])
+    u = c[N_HEAD + arc] * umax
+    sat = c[N_HEAD + n_arcs + arc]
+    phi = y[1] - y[3]
+    e1 = math.exp(15.0 * (phi - sig))
+    e2 = math.exp(15.0 * (-phi - sig))
+    tau_j = 40.0 * (e1 - e2)
+    dtau = 600.0 * (e1 + e2)
+    if sat == 0.0:
+        tau = KD * (u - y[2]) + KP * (y[0] - y[1])
+        kp, kd = KP, KD
+    else:
+        tau = sat * tau_max
+        kp, kd = 0.0, 0.0
+    out[0] = u
+    out[1] = y[2]
+    out[2] = (tau - tau_j) / B
+    out[3] = y[4]
+    out[4] = tau_j / M
+    lam_star = y[9] / M - y[7] / B
+    out[5] = -y[7] * kp / B
+    out[6] = y[7] * kp / B - lam_star * dtau
+    out[7] = -y[6] + y[7] * kd / B
+    out[8] = lam_star * dtau
+    out[9] = -y[8]
+    return 0
+
+
+@boundary_kernel
+def qa_boundary(times, ya, yb, p, c, out):
+    for i in range(5):
+        out[i] = ya[i]
+        out[5 + i] = yb[5 + i]
+    out[9] = yb[9] - 1.0
+    return 0
+
+
+@njit(cache=True)
+def hamiltonian(y, sign, sat, c):
+    """``H = lam^T f`` on an arc with command ``sign umax`` and saturation ``sat``."""
+    M, B, KP, KD, umax, tau_max, sig = c[0], c[1], c[2], c[3], c[4], c[5], c[6]
+    u = sign * umax
+    phi = y[1] - y[3]
+    tau_j = 40.0 * (math.exp(15.0 * (phi - sig)) - math.exp(15.0 * (-phi - sig)))
+    if sat == 0.0:
+        tau = KD * (u - y[2]) + KP * (y[0] - y[1])
+    else:
+        tau = sat * tau_max
+    return (y[5] * u + y[6] * y[2] + y[7] * (tau - tau_j) / B + y[8] * y[4]
+            + y[9] * tau_j / M)
+
+
+@interior_kernel
+def qa_interior(k, times, yl, yr, p, c, out):
+    n_arcs = int(c[7])
+    signs = N_HEAD
+    sats = N_HEAD + n_arcs
+    kinds = N_HEAD + 2 * n_arcs
+    kind = c[kinds + k - 1]
+    if kind == 0.0 or kind == 2.0:
+        for i in range(10):
+            out[i] = yr[i] - yl[i]
+        if kind == 0.0:
+            out[10] = (hamiltonian(yl, c[signs + k - 1], c[sats + k - 1], c)
+                       - hamiltonian(yr, c[signs + k], c[sats + k], c))
+        else:
+            sat = c[sats + k - 1] if c[sats + k - 1] != 0.0 else c[sats + k]
+            u = c[signs + k] * c[4]
+            out[10] = (c[3] * (u - yl[2]) + c[2] * (yl[0] - yl[1]) - sat * c[5]) / c[5]
+        return 0
+    rank = 0
+    for j in range(1, k):
+        value = c[kinds + j - 1]
+        if value == 1.0 or value == -1.0:
+            rank += 1
+    mu = p[rank]
+    out[0] = kind * (yl[1] - yl[3]) - c[6]
+    out[1] = kind * (yl[2] - yl[4])
+    for i in range(10):
+        out[2 + i] = yr[i] - yl[i]
+    out[2 + 6] -= mu * kind
+    out[2 + 8] += mu * kind
+    return 0

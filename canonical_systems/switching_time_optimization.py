@@ -1,0 +1,184 @@
+"""Method (a) of case H, the paper's: Nelder-Mead over bang-bang switching times.
+
+"Throwing with striking out once" (Sec. 6.1): the command is
+``u = +umax`` on ``[0, t1)``, ``-umax`` on ``[t1, t2)`` (striking out) and
+``+umax`` on ``[t2, tf]`` (the throw); ``t1 = 0`` is allowed.  The cost is
+eq. (42), ``J = -qdot(tf) + J_p``, evaluated by simulating the model
+(:func:`canonical_systems.qa_joint.simulate_command`, compiled RK4 with a
+step on every switching time).
+
+Penalty.  The printed eq. (43), ``J_p = exp(|phi| - phi_max)`` outside the
+bound, jumps to 1 at the bound and then grows with slope 1 rad/s per rad;
+near the optimum a violation of 1 deg buys about 0.5 rad/s of link speed,
+so the printed penalty does not enforce the bound (measured:
+docs/qa_joint.md, "Penalty").  The default ``penalty="exact"`` is an exact
+penalty of the same exponential shape, ``J_p = expm1(v / PENALTY_SCALE)``
+for ``v = max|phi| - sigma > 0``: continuous at the bound, with slope
+``1 / PENALTY_SCALE = 1000`` rad/s per rad, far above the constraint's
+multiplier, so the minimiser sits on the bound.  ``penalty="paper"`` gives
+eq. (43) as printed.
+
+The start of Nelder-Mead is the best point of a coarse grid over
+``0 <= t1 <= t2 <= tf``; the best of ``n_starts`` local runs (RK4 step
+``SEARCH_DT``) is polished by a last run on the fine step ``final_dt``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+import numpy.typing as npt
+from scipy.optimize import minimize
+
+from .qa_joint import Simulation, simulate_command
+
+#: Command signs of "throwing with striking out once".
+STRIKE_OUT_ONCE = (1, -1, 1)
+#: Deflection scale of the exact penalty [rad].
+PENALTY_SCALE = 1e-3
+#: RK4 step of the coarse grid search and of the Nelder-Mead evaluations [s].
+GRID_DT, SEARCH_DT = 1e-3, 2e-4
+
+
+def penalty(violation: float, kind: str = "exact") -> float:
+    """``J_p`` for a deflection excess ``violation = max|phi| - sigma`` [rad].
+
+    ``kind="paper"``: eq. (43) as printed; ``"exact"``: ``expm1(v / PENALTY_SCALE)``.
+    """
+    if violation <= 0.0:
+        return 0.0
+    if kind == "paper":
+        return float(np.exp(violation))
+    if kind == "exact":
+        return float(np.expm1(min(violation / PENALTY_SCALE, 600.0)))
+    raise ValueError(f"penalty must be 'exact' or 'paper', got {kind!r}")
+
+
+@dataclass(frozen=True)
+class SwitchingTimeResult:
+    """Outcome of the switching-time optimisation.
+
+    Attributes
+    ----------
+    times : ndarray, shape (4,)
+        ``[0, t1, t2, tf]`` [s].
+    signs : tuple of int
+        Command signs per arc.
+    objective : float
+        ``qdot(tf)`` [rad/s] simulated with step ``final_dt``.
+    cost : float
+        Minimised ``J`` of eq. (42).
+    violation : float
+        ``max|phi| - sigma`` [rad] (<= ~0 for a feasible optimum).
+    max_deflection : float
+        ``max|phi|`` [rad].
+    reaches_bound : bool
+        The motion uses the full deflection (``max|phi| >= (1 - 1e-3) sigma``):
+        the premise of Sec. 6.1.
+    t_b : float
+        Start of the stiffness adjustment [s] (NaN without adjuster).
+    evaluations : int
+        Model simulations spent (grid and Nelder-Mead).
+    wall_time : float
+        Seconds.
+    simulation : Simulation
+        The optimal motion.
+    """
+
+    times: npt.NDArray[np.float64]
+    signs: tuple[int, ...]
+    objective: float
+    cost: float
+    violation: float
+    max_deflection: float
+    reaches_bound: bool
+    t_b: float
+    evaluations: int
+    wall_time: float
+    simulation: Simulation
+
+    @property
+    def switching_times(self) -> list[float]:
+        """The switching times inside ``(0, tf)`` [s]."""
+        return [float(t) for t in self.times[1:-1] if 0.0 < t < self.times[-1]]
+
+
+def optimize_switching_times(params: Mapping[str, Any], *, penalty_kind: str = "exact",
+                             grid: int = 20, n_starts: int = 3, start: npt.ArrayLike | None = None,
+                             final_dt: float = 2e-5, xatol: float = 1e-8
+                             ) -> SwitchingTimeResult:
+    """Nelder-Mead over ``(t1, t2)`` for "throwing with striking out once".
+
+    Parameters
+    ----------
+    params : mapping
+        Validated case-H parameters; ``adjust_stiffness`` puts the ideal
+        adjuster of eq. (47) into the simulation.
+    penalty_kind : {"exact", "paper"}
+        See :func:`penalty`.
+    grid : int
+        Points per axis of the coarse start grid (ignored with ``start``).
+    n_starts : int
+        Local Nelder-Mead runs from the best grid points.
+    start : array_like, shape (2,), optional
+        Warm start ``(t1, t2)`` (continuation); skips the grid.
+    final_dt : float
+        RK4 step of the final evaluation [s].
+    xatol : float
+        Nelder-Mead tolerance on the times [s].
+    """
+    started = time.perf_counter()
+    tf = float(params["tf"])
+    adjust = bool(params["adjust_stiffness"])
+    count = [0]
+
+    def cost(z: npt.NDArray[np.float64], dt: float = SEARCH_DT) -> float:
+        t1, t2 = float(z[0]), float(z[1])
+        outside = max(0.0, -t1) + max(0.0, t1 - t2) + max(0.0, t2 - tf)
+        if outside > 0.0:
+            return 1e3 * (1.0 + outside)
+        count[0] += 1
+        sim = simulate_command(params, (0.0, t1, t2, tf), STRIKE_OUT_ONCE, dt=dt, adjust=adjust)
+        return -sim.final_speed + penalty(sim.violation, penalty_kind)
+
+    if start is not None:
+        starts = [np.asarray(start, dtype=float)]
+    else:
+        candidates = []
+        for t1 in np.linspace(0.0, tf, grid):
+            for t2 in np.linspace(t1, tf, grid):
+                candidates.append((cost(np.array([t1, t2]), GRID_DT), t1, t2))
+        candidates.sort(key=lambda c: c[0])
+        starts = [np.array(c[1:]) for c in candidates[:n_starts]]
+    best = None
+    for z0 in starts:
+        step = 0.02 * tf
+        simplex = np.array([z0, z0 + [step, step], z0 + [0.0, step]])
+        run = minimize(cost, z0, method="Nelder-Mead",
+                       options={"xatol": xatol, "fatol": 1e-12, "maxiter": 4000,
+                                "initial_simplex": simplex})
+        if best is None or run.fun < best.fun:
+            best = run
+    # Polish on the fine step: the search step under-resolves the deflection peak
+    # (a few 1e-6 rad of excess that the bound's multiplier turns into speed).
+    z0 = best.x
+    step = 1e-3 * tf
+    simplex = np.array([z0, z0 + [step, step], z0 + [0.0, step]])
+    polish = minimize(cost, z0, args=(final_dt,), method="Nelder-Mead",
+                      options={"xatol": xatol, "fatol": 1e-13, "maxiter": 1000,
+                               "initial_simplex": simplex})
+    if polish.fun <= cost(best.x, final_dt):
+        best = polish
+    t1, t2 = float(np.clip(best.x[0], 0.0, tf)), float(np.clip(best.x[1], 0.0, tf))
+    times = np.array([0.0, t1, max(t1, t2), tf])
+    sim = simulate_command(params, times, STRIKE_OUT_ONCE, dt=final_dt, adjust=adjust)
+    sigma = float(params["sigma"])
+    return SwitchingTimeResult(
+        times=times, signs=STRIKE_OUT_ONCE, objective=sim.final_speed, cost=float(best.fun),
+        violation=sim.violation, max_deflection=sim.max_deflection,
+        reaches_bound=bool(sim.max_deflection >= (1.0 - 1e-3) * sigma),
+        t_b=sim.t_b, evaluations=count[0], wall_time=time.perf_counter() - started,
+        simulation=sim)
