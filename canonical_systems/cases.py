@@ -205,7 +205,7 @@ def solve_case(case: str, params: Mapping[str, Any]) -> CaseSolution:
     Parameters
     ----------
     case : str
-        ``"A"`` .. ``"E"`` and ``"H"`` (F and G follow).
+        ``"A"`` .. ``"H"``.
     params : mapping
         Parameter values (validated here as well: see
         :mod:`canonical_systems.parameters`).
@@ -224,6 +224,9 @@ def solve_case(case: str, params: Mapping[str, Any]) -> CaseSolution:
         return solve_linear_case(case, params)
     if case == "E":
         return solve_constrained_case(params)
+    if case in ("F", "G"):
+        from .stiffness import solve_stiffness_case
+        return solve_stiffness_case(case, params)
     if case == "H":
         from .qa_joint import solve_qa_case
         return solve_qa_case(params)

@@ -1,4 +1,4 @@
-"""The robot-case commands of the ``shooting`` program: ``solve`` and ``figure``.
+"""The robot-case commands of the ``shooting`` program: ``solve``, ``figure``, ``sweep``.
 
 Registered through the ``shooting.commands`` entry point (see
 :mod:`shooting.cli`).  The solver and the figure scripts are imported only
@@ -12,6 +12,7 @@ not converge, 2 for an invalid case, key or value, or a refused output file.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import textwrap
 from pathlib import Path
@@ -35,7 +36,7 @@ __all__ = ["PLOT_NAME", "register", "summarize"]
 PLOT_NAME = "solution.png"
 
 #: Trajectory columns that are neither states nor adjoints.
-_NON_CANONICAL = ("t", "u", "sigma")
+_NON_CANONICAL = ("t", "u", "sigma", "K_J", "sigma_K")
 
 
 def _error(message: object) -> None:
@@ -280,3 +281,123 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="directory for the image files (default: the current directory)",
     )
     figure.set_defaults(handler=_figure)
+    _add_sweep(subparsers)
+
+
+# ---------------------------------------------------------------------------
+# ``shooting sweep`` (canonical_systems.sweep)
+
+
+def _sweep(args: argparse.Namespace) -> int:
+    """Handler of ``shooting sweep``."""
+    from canonical_systems.sweep import SweepError, partial_path, plan_sweep, run_sweep
+
+    def fail(message: object) -> int:
+        print(f"shooting sweep: error: {message}", file=sys.stderr)
+        return 2
+
+    if args.workers < 1:
+        return fail(f"--workers must be >= 1, got {args.workers}")
+    try:
+        plan = plan_sweep(args.case, args.vary, args.assignments, args.params)
+        check_targets([args.out], force=args.force)
+    except (ParameterError, FileExistsError, PermissionError) as exc:
+        return fail(exc)
+    try:
+        outcome = run_sweep(plan, args.out, workers=args.workers, scheduler=args.scheduler,
+                            force=args.force)
+    except (SweepError, FileExistsError, PermissionError) as exc:
+        return fail(exc)
+    except KeyboardInterrupt:
+        print(f"shooting sweep: interrupted; finished grid lines are kept in "
+              f"{partial_path(args.out)}: run the same command again to resume",
+              file=sys.stderr)
+        return 130
+    print(f"wrote {outcome.out}: {outcome.solves} solves, {outcome.failures} failed "
+          f"({outcome.computed_lines} grid lines computed, {outcome.resumed_lines} resumed)",
+          file=sys.stderr)
+    return 0 if outcome.failures == 0 else 1
+
+
+def _add_sweep(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``sweep`` command."""
+    sweep = subparsers.add_parser(
+        "sweep",
+        help="solve a case over a parameter grid (warm-started, parallel, resumable) into a CSV",
+        description="\n\n".join(textwrap.fill(text, 79) for text in (
+            "Solve case CASE on a grid of parameter values and write one CSV row per solve. "
+            "The last --vary axis is the continuation axis: its points are solved in order, "
+            "each warm-started from the previous one (tf in cases A-D: continue_in_tf; other "
+            "keys: the previous switching structure and times; a failed warm solve is "
+            "repeated from scratch). Each combination of the other axes is one grid line; "
+            "lines run in parallel on --workers local processes, or on a Dask cluster with "
+            "--scheduler.",
+            "CSV columns: the varied keys (SI units, below), status (solver status name), "
+            "success (True/False: converged and Pontryagin's conditions hold), objective "
+            "(qdot(tf) [rad/s]), n_switches, newton_iterations, residual_norm (max-norm of "
+            "the shooting residual), wall_time_s [s], start (warm/cold). The file is written "
+            "atomically when the sweep is complete; meanwhile finished grid lines go to "
+            "FILE.partial, and rerunning the same command resumes from it.",
+            "Exit code 0: all solves converged; 1: the CSV is written but some solves failed; "
+            "2: invalid case, key, range or option, or an output file that would be "
+            "overwritten; 130: interrupted (resume by rerunning).",
+        )),
+        epilog=parameter_help(),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    sweep.add_argument("case", metavar="CASE", help=f"case of the paper: {', '.join(CASES)}")
+    sweep.add_argument(
+        "--vary",
+        metavar="KEY=START:STOP:N",
+        action="append",
+        default=[],
+        required=True,
+        help="vary parameter KEY over N equally spaced values from START to STOP, in the "
+        "key's SI unit (below; e.g. tf=0.2:1.2:6 in s, KJ=40:60:3 in N m/rad); repeatable: "
+        "the last one is the continuation axis, the others span the grid lines",
+    )
+    sweep.add_argument(
+        "--set",
+        metavar="KEY=VALUE",
+        dest="assignments",
+        action="append",
+        default=[],
+        help="fix one parameter (not varied) after --params, repeatable; VALUE in the key's "
+        "SI unit (below) or true/false",
+    )
+    sweep.add_argument(
+        "--params",
+        metavar="FILE.toml",
+        type=Path,
+        help="TOML file of KEY = VALUE lines overriding the case's defaults (SI units)",
+    )
+    sweep.add_argument(
+        "--workers",
+        metavar="N",
+        type=int,
+        default=os.cpu_count() or 1,
+        help="local worker processes solving grid lines in parallel (default: the number "
+        "of CPUs, here %(default)s); 1 solves everything in this process",
+    )
+    sweep.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="run the grid lines on the Dask distributed scheduler at ADDRESS "
+        "(e.g. tcp://10.0.0.1:8786) instead of local processes; needs the optional extra "
+        "dask[distributed] (pip install 'shooting[dask]')",
+    )
+    sweep.add_argument(
+        "--out",
+        metavar="FILE",
+        type=Path,
+        required=True,
+        help="CSV file of results (one row per solve); finished grid lines are kept in "
+        "FILE.partial until the sweep completes",
+    )
+    sweep.add_argument(
+        "--force",
+        action="store_true",
+        help="replace an existing FILE, and discard a FILE.partial left by a different sweep "
+        "(a FILE.partial of the same sweep is always resumed)",
+    )
+    sweep.set_defaults(handler=_sweep)

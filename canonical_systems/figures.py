@@ -58,7 +58,6 @@ STEP_CASES: tuple[str, ...] = ("A", "B", "C", "D")
 #: Figures of the paper that will be computed once their case exists.
 LATER_FIGURES: Mapping[str, str] = {
     "5": "case E (constrained deflection, Sec. 4)",
-    "6": "case G (stiffness adjustment with constrained deflection, Sec. 5.2)",
 }
 
 #: Figures of the paper that are not computed results.
@@ -318,7 +317,13 @@ def _figure4() -> tuple[Any, str]:
 # Entry point
 # ----------------------------------------------------------------------------
 
-_FIGURES: dict[str, Callable[[], tuple[Any, str]]] = {"3": _figure3, "4": _figure4}
+def _figure6() -> tuple[Any, str]:
+    from .figures_fg import _draw, figure6_data
+
+    return _draw(figure6_data()), "figure6"
+
+
+_FIGURES: dict[str, Callable[[], tuple[Any, str]]] = {"3": _figure3, "4": _figure4, "6": _figure6}
 
 #: Figure numbers :func:`make_figure` draws.
 FIGURES: tuple[str, ...] = tuple(_FIGURES)
@@ -371,18 +376,19 @@ def make_figure(number: str, out_dir: Path | str) -> list[Path]:
     if key in figures_h.FIGURES_H:
         return figures_h.make_figure(key, out_dir)
     if key not in _FIGURES:
+        implemented = ", ".join(FIGURES + figures_h.FIGURES_H)
         if key in LATER_FIGURES:
             raise ParameterError(
                 f"figure {number!r} is not implemented yet: it belongs to {LATER_FIGURES[key]}; "
-                f"implemented figures: {', '.join(FIGURES)}"
+                f"implemented figures: {implemented}"
             )
         if key in _NOT_COMPUTED:
             raise ParameterError(
                 f"figure {number!r} is {_NOT_COMPUTED[key]}, not a computed result; "
-                f"implemented figures: {', '.join(FIGURES)}"
+                f"implemented figures: {implemented}"
             )
         raise ParameterError(
-            f"unknown figure {number!r}; known figures: {', '.join(FIGURES)} (implemented), "
+            f"unknown figure {number!r}; known figures: {implemented} (implemented), "
             f"{', '.join(LATER_FIGURES)} (not implemented yet)"
         )
     figure, stem = _FIGURES[key]()

@@ -117,7 +117,7 @@ def run(capsys, *argv):
         (["A", "--set", "M"], "expected KEY=VALUE"),
         (["A", "--set", "M=heavy"], "M: expected a number"),
         (["A", "--params", "missing.toml"], "missing.toml"),
-        (["F"], "case F is not implemented yet"),
+        (["F", "--set", "KJ_min=200"], "KJ_min"),
     ],
 )
 def test_invalid_input_exits_2_naming_the_field(capsys, fake_solver, argv, named):

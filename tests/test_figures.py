@@ -81,11 +81,10 @@ def test_figures_are_replaced_atomically(figure_files):
 
 @pytest.mark.parametrize(
     ("number", "named"),
-    [("99", "unknown figure '99'; known figures: 3, 4 (implemented), 5, 6, 7, 8, 9, 10, 11, A1"),
+    [("99", "unknown figure '99'; known figures: 3, 4, 6, 7, 8, 9, 10, 11, A1 (implemented), 5"),
      ("", "unknown figure ''"),
      ("5", "figure '5' is not implemented yet: it belongs to case E"),
-     ("11", "not implemented yet"),
-     ("A.1", "not implemented yet"),
+     ("12", "unknown figure '12'"),
      ("2", "not a computed result")],
 )
 def test_figures_that_are_not_computed_raise_naming_the_figure(tmp_path, number, named):
@@ -96,7 +95,7 @@ def test_figures_that_are_not_computed_raise_naming_the_figure(tmp_path, number,
 
 
 def test_every_later_figure_is_reported_not_implemented(tmp_path):
-    assert set(LATER_FIGURES) == {"5", "6"}
+    assert set(LATER_FIGURES) == {"5"}
     for number in LATER_FIGURES:
         with pytest.raises(ParameterError, match="not implemented yet"):
             make_figure(number, tmp_path)

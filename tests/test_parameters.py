@@ -28,6 +28,8 @@ EXPECTED_DEFAULTS = {
     "C": LINEAR,
     "D": LINEAR,
     "E": {**LINEAR, "phi_max": 0.515},
+    "F": {"M": 0.5, "umax": 1.0, "tf": 1.0, "KJ_min": 10.0, "KJ_max": 100.0},
+    "G": {"M": 0.5, "umax": 1.0, "tf": 1.0, "KJ_min": 10.0, "KJ_max": 100.0, "phi_max": 0.2},
     "H": {
         "M": 1.2, "B": 0.2, "KP": 1e5, "KD": 300.0, "umax": 1.1344640137963142, "tf": 0.45,
         "sigma": 0.15707963267948966, "sigma_min": 0.05235987755982988,
@@ -37,7 +39,7 @@ EXPECTED_DEFAULTS = {
 
 #: A valid parameter set for every case, including those without defaults yet.
 VALID = {
-    **{case: values for case, values in EXPECTED_DEFAULTS.items() if case != "H"},
+    **{case: values for case, values in EXPECTED_DEFAULTS.items() if case not in "FGH"},
     "F": {"M": 0.5, "umax": 1.0, "tf": 1.0, "KJ_min": 10.0, "KJ_max": 100.0},
     "G": {"M": 0.5, "umax": 1.0, "tf": 1.0, "KJ_min": 10.0, "KJ_max": 100.0, "phi_max": 0.1},
     "H": {
@@ -77,14 +79,6 @@ def test_defaults_are_valid_and_as_specified(case):
     assert list(resolved) == [key for key in CASES[case].allowed if key in resolved]
     assert all(type(value) is (bool if key == "adjust_stiffness" else float)
                for key, value in resolved.items())
-
-
-@pytest.mark.parametrize("case", ["F", "G"])
-def test_cases_without_defaults_are_not_implemented(case):
-    with pytest.raises(ParameterError, match=f"case {case} is not implemented yet"):
-        default_parameters(case)
-    with pytest.raises(ParameterError, match="not implemented yet"):
-        resolve_parameters(case)
 
 
 @pytest.mark.parametrize("function", [default_parameters, resolve_parameters])

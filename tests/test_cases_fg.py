@@ -1,0 +1,163 @@
+"""Cases F and G (stiffness as a second control) against independent oracles.
+
+Oracles: the Hamiltonian differentiated by central differences (the kernel's
+adjoint equations and switching functions), the closed-form adjoints of the
+last stiffness arc (eqs. 32-33 corrected), the switching-time form of the
+direct method (exact arc-wise simulation, SLSQP over the switching times,
+no adjoints) and the grid transcription of :mod:`canonical_systems.direct_stiffness`.
+
+Accuracy budget: the indirect solution meets Newton's 1e-10 residual with
+DOPRI5 at rtol 1e-11; measured against the switching-time optimum it agrees
+to 1e-11 relative (tf = 0.5 s and 1 s).  The tests use 1e-8.  The grid
+transcription (120 intervals) is below the optimum by 0.2-2 %, so it is
+only required never to exceed the indirect optimum by more than 1e-3.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from canonical_systems.direct_stiffness import (refine_switching_times, simulate_arcs,
+                                                solve_direct)
+from canonical_systems.parameters import resolve_parameters
+from canonical_systems.stiffness import (StiffnessStructure, best_constant_stiffness,
+                                         check_pontryagin_fg, final_arc_adjoints,
+                                         hamiltonian_fg, solve_stiffness_case,
+                                         solve_structure_fg, switching_functions)
+from canonical_systems.stiffness_kernels import stiffness_rhs
+
+F = resolve_parameters("F")
+G = resolve_parameters("G")
+#: The case-F extremal at tf = 0.5 s (found by solve_f; here only a guess).
+STRUCTURE_05 = StiffnessStructure((-1, -1, 1, 1, 1), (0, 1, 1, 0, 1), (2, 1, 2, 2))
+TIMES_05 = np.array([0.0, 0.08, 0.19, 0.21, 0.39, 0.5])
+
+
+@pytest.fixture(scope="module")
+def f_default():
+    return solve_stiffness_case("F", F)
+
+
+@pytest.fixture(scope="module")
+def f_half():
+    return solve_structure_fg({**F, "tf": 0.5}, STRUCTURE_05, TIMES_05)
+
+
+def test_kernel_is_the_canonical_system_of_the_corrected_hamiltonian():
+    """rhs = (dH/dlam, -dH/dx) by central differences of H (eq. 29 corrected:
+    linear in u2); dH/du1 = sigma1 and dH/du2 = sigma2."""
+    rng = np.random.default_rng(3)
+    y = rng.normal(size=6)
+    u1, K = -F["umax"], 37.0
+    c = np.concatenate([[F["M"], F["umax"], 1.0, 0.0], [-1.0], [K]])
+    out = np.zeros(6)
+    assert stiffness_rhs(0, 0.0, y, np.zeros(0), c, out) == 0
+    eps = 1e-6
+
+    def H(yy, uu=u1, kk=K):
+        return float(hamiltonian_fg(F, yy[:, None], uu, kk)[0])
+
+    grad = np.array([(H(y + eps * e) - H(y - eps * e)) / (2 * eps) for e in np.eye(6)])
+    np.testing.assert_allclose(out[:3], grad[3:], atol=1e-8)
+    np.testing.assert_allclose(out[3:], -grad[:3], atol=1e-8)
+    s1, s2 = switching_functions(F, y[:, None])
+    assert (H(y, u1 + eps) - H(y, u1 - eps)) / (2 * eps) == pytest.approx(s1[0], abs=1e-8)
+    assert (H(y, u1, K + eps) - H(y, u1, K - eps)) / (2 * eps) == pytest.approx(s2[0], abs=1e-8)
+    # H is linear in u2: the second difference vanishes (eq. 29 prints u2^2).
+    assert abs(H(y, u1, K + 1) - 2 * H(y) + H(y, u1, K - 1)) < 1e-12
+
+
+def test_indirect_f_matches_the_switching_time_optimum(f_half):
+    result = f_half.result
+    assert result.success, result.message
+    assert f_half.structure == STRUCTURE_05
+    assert f_half.check.ok and f_half.check.hamiltonian_spread < 1e-8
+    value = float(result.sol(0.5)[2])
+    times, direct = refine_switching_times({**F, "tf": 0.5}, STRUCTURE_05.signs,
+                                           STRUCTURE_05.stiff, TIMES_05)
+    assert value == pytest.approx(direct, rel=1e-8)
+    np.testing.assert_allclose(result.times, times, atol=1e-5)
+    # Exact simulation of the indirect controls reproduces the objective.
+    sim = simulate_arcs(F, STRUCTURE_05.signs, STRUCTURE_05.stiff, result.times)
+    assert value == pytest.approx(sim, rel=1e-9)
+    # lam1 + lam2 = 0 on the whole trajectory (invariant of the adjoint system).
+    y = result.sol(np.linspace(0, 0.5, 501))
+    assert np.max(np.abs(y[3] + y[4])) < 1e-8
+
+
+def test_final_arc_adjoints_closed_form_and_printed_sign(f_half):
+    """Eqs. (32)-(33) on the last arc (K = KJ_max, t > tf - T/4): lam3 as printed,
+    lam1 with the sign of the sine reversed."""
+    result = f_half.result
+    t = np.linspace(result.times[-2], 0.5, 200)
+    lam = result.sol(t)[3:]
+    closed = final_arc_adjoints({**F, "tf": 0.5}, t)
+    np.testing.assert_allclose(lam, closed, atol=1e-9)
+    w = np.sqrt(F["KJ_max"] / F["M"])
+    printed_32 = w * np.sin(w * (t - 0.5))
+    np.testing.assert_allclose(printed_32, -lam[0], atol=1e-9)
+    # The last stiffness switch is a zero of lam3, a quarter period before tf.
+    assert result.times[-2] == pytest.approx(0.5 - np.pi / (2 * w), abs=1e-9)
+
+
+def test_default_f_solution_interface_gain_and_direct_agreement(f_default):
+    sol = f_default
+    assert sol.result.success, sol.result.message
+    assert sol.check.ok
+    tr = sol.trajectory(401)
+    for key in ("t", "theta", "q", "qdot", "lambda1", "lambda2", "lambda3", "u", "K_J",
+                "sigma", "sigma_K"):
+        assert tr[key].shape == tr["t"].shape
+    assert set(np.unique(tr["K_J"])) == {F["KJ_min"], F["KJ_max"]}
+    assert len(sol.switching_times) == 7 and sol.contact_points == []
+    assert sol.switching_times == sorted(sol.switching_times_u1 + sol.switching_times_K)
+    # Measured: 39.31104178 rad/s vs 9.00497 rad/s for the best constant stiffness.
+    assert sol.objective == pytest.approx(39.31104178, rel=1e-8)
+    K, constant = best_constant_stiffness(F)
+    assert K == F["KJ_max"] and constant == pytest.approx(9.004968662, rel=1e-9)
+    assert sol.objective / constant > 4.3
+    # Direct oracles: switching-time optimum equal, grid optimum never above.
+    assert sol.direct.switching_objective == pytest.approx(sol.objective, rel=1e-3)
+    assert sol.objective >= sol.direct.switching_objective * (1 - 1e-3)
+    assert sol.objective >= sol.direct.objective * (1 - 1e-3)
+
+
+def test_pontryagin_check_rejects_a_wrong_structure_and_the_repair_inserts_the_switch():
+    p = {**F, "tf": 0.2}
+    one_arc = StiffnessStructure((1,), (1,), ())
+    from canonical_systems.stiffness import shooting_method, stiffness_problem
+    import shooting as sh
+
+    result = sh.solve(stiffness_problem(p, one_arc, [0.0, 0.2]), shooting_method(p, [0.0, 0.2]))
+    assert result.success
+    check = check_pontryagin_fg(p, one_arc, result)
+    assert not check.ok and "sigma2" in check.message and check.worst_sign_u1 > 0
+    repaired = solve_structure_fg(p, one_arc, [0.0, 0.2])
+    assert repaired.result.success and repaired.structure.stiff == (0, 1)
+    w = np.sqrt(F["KJ_max"] / F["M"])
+    assert repaired.result.switching_times[0] == pytest.approx(0.2 - np.pi / (2 * w), abs=1e-9)
+    assert float(repaired.result.sol(0.2)[2]) == pytest.approx(2.2247400976, rel=1e-9)
+
+
+def test_g_constant_bound_holding_max_stiffness_is_optimal():
+    """Fig. 6 left: with |phi| <= phi_max (active) the free-stiffness optimum equals
+    the constant-KJ_max optimum, umax + phi_max sqrt(KJ_max / M)."""
+    free = solve_direct("G", G, n_intervals=60, samples=3, starts=("case_a_max",))
+    fixed = solve_direct("G", G, n_intervals=60, samples=3, starts=("case_a_max",),
+                         fixed_stiffness=G["KJ_max"])
+    bound = G["umax"] + G["phi_max"] * np.sqrt(G["KJ_max"] / G["M"])
+    assert free.constraint_violation < 1e-3 * G["phi_max"]
+    assert free.objective == pytest.approx(fixed.objective, rel=1e-3)
+    assert free.objective == pytest.approx(bound, rel=1e-3)
+
+
+def test_g_torque_limit_stiffening_raises_the_final_speed():
+    """Fig. 6 right: with |K phi| <= tau_J_max the free stiffness beats every
+    constant preset (measured with 40 intervals: 6.39 vs at most 4.00 rad/s, K = 20)."""
+    p = {k: v for k, v in G.items() if k != "phi_max"} | {"tau_J_max": 10.0}
+    free = solve_direct("G", p, n_intervals=40, samples=3, starts=("case_a_max",))
+    assert free.constraint_violation < 1e-3 * p["tau_J_max"]
+    constants = [solve_direct("G", p, n_intervals=40, samples=3, starts=("case_a_max",),
+                              fixed_stiffness=K).objective for K in (10.0, 20.0, 40.0, 100.0)]
+    assert free.objective > 1.5 * max(constants)
