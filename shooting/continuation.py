@@ -280,8 +280,9 @@ def arclength_continuation(problem: MPBVP, index: int, step: float, n_steps: int
             break
         ds = min(1.5 * ds, max_step)
     bar.close()
-    return ContinuationResult(success=len(values) > n_steps or "bounds" in message
-                              or "callback" in message,
+    # As for natural continuation: success means the run went as far as it
+    # was asked (all steps, or out of the bounds), not stopped early.
+    return ContinuationResult(success=len(values) > n_steps or "bounds" in message,
                               message=message, values=np.array(values), results=results,
                               halvings=halvings)
 

@@ -135,15 +135,16 @@ class NewtonOptions:
     min_damping : float
         Smallest damping factor before the step is declared a failure.
     min_pivot_ratio : float
-        A Jacobian whose smallest/largest LU pivot ratio is below this is
-        reported as ill-conditioned.
+        A Jacobian whose smallest/largest LU pivot ratio (rows equilibrated
+        first) is below this is reported as ill-conditioned; below 1e-16 it is
+        reported as singular.
     """
 
     tol: float = 1e-10
     max_iterations: int = 50
     broyden: bool = True
     min_damping: float = 1e-6
-    min_pivot_ratio: float = 1e-15
+    min_pivot_ratio: float = 1e-14
 
     def __post_init__(self) -> None:
         if not (np.isfinite(self.tol) and self.tol > 0):
@@ -153,6 +154,8 @@ class NewtonOptions:
                              f"got {self.max_iterations!r}")
         if not 0 < self.min_damping < 1:
             raise ValueError(f"min_damping must lie in (0, 1), got {self.min_damping!r}")
+        if not 0 <= self.min_pivot_ratio < 1:
+            raise ValueError(f"min_pivot_ratio must lie in [0, 1), got {self.min_pivot_ratio!r}")
 
 
 @dataclass(frozen=True)

@@ -56,14 +56,27 @@ class NewtonOutcome:
         return float(np.max(np.abs(self.F))) if self.F.size else 0.0
 
 
-class _Factorization:
-    """Sparse LU of a Jacobian plus a product of Broyden corrections.
+#: Pivot ratio of the row-equilibrated LU below which the matrix is singular
+#: to working precision (a few units of rounding, 2^-52 = 2.2e-16).
+SINGULAR_PIVOT_RATIO = 1e-16
 
-    The inverse after k updates is ``prod_i (I + u_i s_i^T) J0^{-1}``.
+
+class _Factorization:
+    """Sparse LU of a row-equilibrated Jacobian plus Broyden corrections.
+
+    Rows are scaled to unit max-norm before factorising (``D J = L U``), so the
+    pivot-ratio test for ill-conditioning does not depend on how the user
+    scaled a condition.  The inverse after k updates is
+    ``prod_i (I + u_i s_i^T) (D J0)^{-1} D``.
     """
 
     def __init__(self, J: sp.spmatrix) -> None:
-        self._lu = spla.splu(sp.csc_matrix(J))
+        J = sp.csr_matrix(J)
+        row_max = np.zeros(J.shape[0])
+        np.maximum.at(row_max, np.repeat(np.arange(J.shape[0]), np.diff(J.indptr)),
+                      np.abs(J.data))
+        self._row_scale = np.where(row_max > 0, 1.0 / np.where(row_max > 0, row_max, 1.0), 1.0)
+        self._lu = spla.splu(sp.csc_matrix(sp.diags(self._row_scale) @ J))
         self._updates: list[tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]] = []
 
     @property
@@ -75,7 +88,7 @@ class _Factorization:
         return float(pivots.min() / pivots.max()) if pivots.size else 1.0
 
     def solve(self, rhs: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-        w = self._lu.solve(rhs)
+        w = self._lu.solve(self._row_scale * rhs)
         for u, s in self._updates:
             w = w + u * (s @ w)
         return w
@@ -110,7 +123,11 @@ def _factorize(J: sp.spmatrix, options: NewtonOptions
     except RuntimeError as exc:  # SuperLU: "Factor is exactly singular"
         return None, Status.SINGULAR_JACOBIAN, f"sparse LU failed: {exc}"
     ratio = fac.pivot_ratio()
-    if not np.isfinite(ratio) or ratio < options.min_pivot_ratio:
+    if not np.isfinite(ratio) or ratio < SINGULAR_PIVOT_RATIO:
+        # A pivot at rounding level of the equilibrated rows: singular in
+        # exact arithmetic (a duplicated or unknown-free condition).
+        return None, Status.SINGULAR_JACOBIAN, f"LU pivot ratio {ratio:.2e} (rounding level)"
+    if ratio < options.min_pivot_ratio:
         return None, Status.ILL_CONDITIONED, f"LU pivot ratio {ratio:.2e}"
     return fac, Status.CONVERGED, ""
 

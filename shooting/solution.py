@@ -35,6 +35,10 @@ class DenseSolution:
     def _locate(self, t: npt.NDArray[np.float64], side: str):
         if side not in ("left", "right"):
             raise ValueError(f"side must be 'left' or 'right', got {side!r}")
+        t0, tf = self.times[0], self.times[-1]
+        slack = 1e-12 * max(1.0, abs(tf - t0))
+        if not np.all((t >= t0 - slack) & (t <= tf + slack)):
+            raise ValueError(f"t must lie in [t0, tf] = [{t0}, {tf}] (no extrapolation)")
         search = "left" if side == "left" else "right"
         step = np.searchsorted(self.t_start, t, side=search) - 1
         step = np.clip(step, 0, self.t_start.size - 1)

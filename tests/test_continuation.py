@@ -119,7 +119,9 @@ def bratu_branch():
 
 def test_arclength_passes_the_fold(bratu_branch):
     run, midpoint = bratu_branch
-    assert run.success, run.message
+    # Stopped early by the callback (on the upper branch): not a "success",
+    # consistently with natural continuation.
+    assert not run.success
     assert "stopped by the callback" in run.message
     lam = run.values
     top = int(np.argmax(lam))

@@ -118,12 +118,14 @@ def test_ill_conditioned_by_pivot_ratio_option():
     assert "pivot ratio" in result.message
 
 
-def test_ill_conditioned_by_badly_scaled_row():
+def test_badly_scaled_row_is_not_ill_conditioned():
+    # The LU works on the row-equilibrated Jacobian, so a condition scaled by
+    # 1e-20 is as good as the unscaled one: Newton (exact on this linear
+    # problem) finds u(0) = 6 of benchmarks section 2.
     problem = dataclasses.replace(rp.min_energy_problem(), boundary=badly_scaled_boundary)
     result = sh.solve(problem, M(nodes=3))
-    assert_failed(result, sh.Status.ILL_CONDITIONED)
-    ratio = float(result.message.split("pivot ratio ")[1].split()[0].rstrip("."))
-    assert ratio < 1e-15                     # the default newton.min_pivot_ratio
+    assert result.success, result.message
+    assert -result.node_values[0, 3] == pytest.approx(6.0, abs=1e-9)
 
 
 # ---------------------------------------------------------------------------
