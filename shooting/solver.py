@@ -93,6 +93,43 @@ def build_result(system: ShootingSystem, outcome: NewtonOutcome, started: float)
         segments_per_arc=layout.segments_per_arc)
 
 
+#: Extra output slots, pre-filled with NaN, that detect a kernel writing more
+#: values than it declares (numba does not check bounds).
+_GUARD = 8
+
+
+def check_kernel_outputs(problem: MPBVP, layout: Layout, z: npt.NDArray[np.float64]
+                         ) -> str | None:
+    """Why the boundary or an interior kernel writes a wrong number of values.
+
+    Each kernel is called once at the guess with a NaN-filled buffer longer
+    than declared: every declared slot must be written (finite), no slot
+    beyond it may be touched.  Returns None when all sizes are right.
+    """
+    times = layout.times(z)
+    nodes = layout.node_values(z)
+    p = layout.parameters(z).copy()
+    c = problem.constants
+    first = np.concatenate(([0], np.cumsum(layout.segments_per_arc)))
+    checks = [("boundary", problem.n_boundary,
+               lambda out: problem.boundary(times, nodes[0], nodes[-1], p, c, out))]
+    for k in range(1, problem.n_arcs):
+        checks.append((f"interior point {k}", problem.interior_sizes[k - 1],
+                       lambda out, k=k: problem.interior(k, times, nodes[first[k] - 1],
+                                                         nodes[first[k]], p, c, out)))
+    for name, size, call in checks:
+        out = np.full(size + _GUARD, np.nan)
+        if call(out) != 0:
+            continue  # reported by the solve itself (USER_KERNEL_ERROR)
+        if not np.all(np.isnan(out[size:])):
+            return f"the {name} kernel writes more than the {size} values declared"
+        if not np.all(np.isfinite(out[:size])):
+            missing = np.flatnonzero(~np.isfinite(out[:size])).tolist()
+            return (f"the {name} kernel leaves declared values {missing} unwritten or "
+                    f"non-finite at the guess ({size} declared)")
+    return None
+
+
 def solve(problem: MPBVP, method: MultipleShooting | None = None) -> SolveResult:
     """Solve a multi-point boundary value problem by multiple shooting.
 
@@ -126,11 +163,12 @@ def solve(problem: MPBVP, method: MultipleShooting | None = None) -> SolveResult
         outcome = NewtonOutcome(z=np.zeros(layout.n_z), F=np.full(layout.n_z, np.nan),
                                 status=Status.INVALID_PROBLEM, message=str(exc))
         return build_result(system, outcome, started)
-    if system.exact is not None:
+    why = check_kernel_outputs(problem, layout, z)
+    if why is None and system.exact is not None:
         why = system.exact.check_affine(z, method.integrator.affinity_tol)
-        if why is not None:
-            outcome = NewtonOutcome(z=z, F=np.full(layout.n_z, np.nan),
-                                    status=Status.INVALID_PROBLEM, message=why)
-            return build_result(system, outcome, started)
+    if why is not None:
+        outcome = NewtonOutcome(z=z, F=np.full(layout.n_z, np.nan),
+                                status=Status.INVALID_PROBLEM, message=why)
+        return build_result(system, outcome, started)
     outcome = converge(system, z, method.newton, arc_step_limit(layout), method.verbose)
     return build_result(system, outcome, started)

@@ -437,3 +437,36 @@ def test_failed_solve_reports_no_stale_residual():
     assert not result.success
     assert result.status == sh.Status.INTEGRATOR_FAILURE
     assert np.isnan(result.residual_norm)
+
+
+# ---------------------------------------------------------------------------
+# Kernels that write a wrong number of values are refused before any solve.
+
+
+@sh.boundary_kernel
+def short_boundary(times, ya, yb, p, c, out):
+    out[0] = ya[0] + 1.0
+    out[1] = ya[1]
+    out[2] = yb[0]            # out[3] (declared) is never written
+    return 0
+
+
+@sh.boundary_kernel
+def long_boundary(times, ya, yb, p, c, out):
+    out[0] = ya[0] + 1.0
+    out[1] = ya[1]
+    out[2] = yb[0]
+    out[3] = yb[1]
+    out[4] = 0.0              # one value more than the 4 declared
+    return 0
+
+
+@pytest.mark.parametrize(("boundary", "named"), [
+    (short_boundary, "leaves declared values [3] unwritten"),
+    (long_boundary, "writes more than the 4 values declared"),
+])
+def test_wrong_kernel_output_size_is_invalid(boundary, named):
+    problem = dataclasses.replace(rp.min_energy_problem(), boundary=boundary)
+    result = sh.solve(problem, M(nodes=3))
+    assert_failed(result, sh.Status.INVALID_PROBLEM)
+    assert named in result.message
