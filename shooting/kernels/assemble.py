@@ -45,6 +45,20 @@ def arc_times(z, time_col, fixed_times, times):
 
 
 @njit(cache=True)
+def _times_and_parameters(z, time_col, fixed_times, p_col, n_p):
+    """(code, arc boundaries (n_arcs + 1,), parameters (n_p,)) encoded in ``z``."""
+    times = np.empty(time_col.size)
+    code = arc_times(z, time_col, fixed_times, times)
+    return code, times, z[p_col:p_col + n_p].copy()
+
+
+@njit(cache=True)
+def _workspace(stages, n):
+    """Stage matrix (stages, n) and three state vectors (n,) for one RK step."""
+    return np.empty((stages, n)), np.empty(n), np.empty(n), np.empty(n)
+
+
+@njit(cache=True)
 def _perturbation(value):
     return _SQRT_EPS * max(1.0, abs(value))
 
@@ -372,16 +386,10 @@ def select_grids(rhs, z, n, n_p, p_col, seg_arc, time_col, fixed_times, seg_s0, 
     (``grid_offsets`` has shape (n_seg + 1,)).  Returns a code; ``MAX_STEPS``
     when ``grid_out`` is too small.
     """
-    n_arcs = time_col.size - 1
-    times = np.empty(n_arcs + 1)
-    code = arc_times(z, time_col, fixed_times, times)
+    code, times, p = _times_and_parameters(z, time_col, fixed_times, p_col, n_p)
     if code != OK:
         return code
-    p = z[p_col:p_col + n_p].copy()
-    K = np.empty((b.size, n))
-    ytmp = np.empty(n)
-    ynew = np.empty(n)
-    y = np.empty(n)
+    K, y, ynew, ytmp = _workspace(b.size, n)
     grid_offsets[0] = 0
     for seg in range(seg_arc.size):
         arc = seg_arc[seg]
@@ -408,16 +416,10 @@ def record_dense(rhs, z, n, n_p, p_col, seg_arc, time_col, fixed_times, grid, gr
     ``y_start[j]`` (n,) and interpolation coefficients ``Q[j]`` (n, 4):
     ``y(t_start + theta t_step) = y_start + sum_d Q[j, :, d] theta^(d+1)``.
     """
-    n_arcs = time_col.size - 1
-    times = np.empty(n_arcs + 1)
-    code = arc_times(z, time_col, fixed_times, times)
+    code, times, p = _times_and_parameters(z, time_col, fixed_times, p_col, n_p)
     if code != OK:
         return code
-    p = z[p_col:p_col + n_p].copy()
-    K = np.empty((b.size, n))
-    y = np.empty(n)
-    ynew = np.empty(n)
-    ytmp = np.empty(n)
+    K, y, ynew, ytmp = _workspace(b.size, n)
     step = 0
     for seg in range(seg_arc.size):
         arc = seg_arc[seg]
