@@ -178,7 +178,7 @@ def _solve(args: argparse.Namespace) -> int:
     print(strict_json(summary) if args.json else _human_summary(solution))
     result = solution.result
     if not result.success:
-        _error(f"case {args.case} did not converge: {result.status_name}: {result.message}")
+        _error(f"case {args.case} did not converge: {result.message}")
         return 1
     try:
         written = _write_outputs(args, solution, summary)

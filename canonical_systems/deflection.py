@@ -40,6 +40,10 @@ from .structure import missing_switches, shooting_method
 DEFLECTION_GRADIENT = np.array([0.0, 1.0, 0.0, -1.0, 0.0])
 #: Structure repairs (contacts or switches inserted) before giving up.
 MAX_REPAIRS = 6
+#: Continuation runs (repairs and back-offs together) before giving up.
+MAX_ATTEMPTS = 40
+#: A rejected step longer than this (relative to phi) is refined before repairing.
+REFINE = 1e-5
 #: First continuation step, relative to the unconstrained peak deflection.
 FIRST_STEP = 0.004
 
@@ -150,10 +154,11 @@ def solve_deflection_case(params: Mapping[str, Any], unconstrained,
     phi = abs(d_peak)
     structure, times = insert_contact(structure, result.times, t_peak, int(np.sign(d_peak)))
     guess_sol, guess_times, mu = result.sol, times, np.zeros(1)
-    steps = 0
+    steps = repairs = 0
     last, last_structure, last_phi = result, unconstrained.structure, phi
-    for _ in range(MAX_REPAIRS):
-        method = shooting_method(model, guess_times)
+    initial, step = None, FIRST_STEP * phi
+    method = shooting_method(model, guess_times)
+    for _ in range(MAX_ATTEMPTS):
         rejected: list[tuple[float, sh.SolveResult, Any]] = []
 
         def family(value: float, previous: sh.SolveResult | None) -> sh.MPBVP:
@@ -172,13 +177,19 @@ def solve_deflection_case(params: Mapping[str, Any], unconstrained,
                 rejected.append((value, solved, check))
             return check.ok
 
-        run = sh.natural_continuation(family, phi, phi_max, FIRST_STEP * phi, method,
+        run = sh.natural_continuation(family, phi, phi_max, step, method, initial=initial,
                                       callback=accept, progress=progress)
         good = run.results[:-1] if rejected else run.results
         steps += len(good)
         if good:
             last, last_structure = good[-1], structure
             last_phi = float(run.values[len(good) - 1])
+        if rejected and last_structure is structure and last_phi - rejected[-1][0] > REFINE * phi:
+            # Back off: close in on where the structure stops holding before
+            # repairing it there (a repair far below the onset fails).
+            phi, initial = last_phi, last
+            step = 0.25 * (last_phi - rejected[-1][0])
+            continue
         if run.success and not rejected:
             return last, structure, check_pontryagin(
                 model, umax, structure, last, DeflectionConstraint(DEFLECTION_GRADIENT, phi_max)
@@ -202,7 +213,12 @@ def solve_deflection_case(params: Mapping[str, Any], unconstrained,
         else:
             return (_structure_change(last, last_phi, phi_max, check.message),
                     last_structure, None, steps)
+        repairs += 1
+        if repairs > MAX_REPAIRS:
+            break
         guess_sol, phi = failed.sol, value
+        initial, step = None, FIRST_STEP * phi
+        method = shooting_method(model, guess_times)
     return (_structure_change(last, last_phi, phi_max,
                               f"more than {MAX_REPAIRS} structure repairs"),
             last_structure, None, steps)
@@ -210,16 +226,11 @@ def solve_deflection_case(params: Mapping[str, Any], unconstrained,
 
 def _structure_change(result: sh.SolveResult, reached: float, target: float,
                       why: str) -> sh.SolveResult:
-    message = (f"STRUCTURE_VIOLATED: the touch-point structure was followed down to "
+    message = (f"STRUCTURE_VIOLATED: the contact-point structure was followed down to "
                f"phi_max = {reached:.10g} rad but not to {target:.10g} rad ({why}); the "
-               f"returned trajectory is the one at {reached:.10g} rad. Below it the contact "
-               f"point turns into a boundary arc (interior control u with S'' = 0) or the "
-               f"early arcs stop being unique, which this formulation does not solve. "
+               f"returned trajectory is the one at {reached:.10g} rad. Below it the optimal "
+               f"structure changes in a way this formulation does not solve: for the default "
+               f"parameters a boundary arc of the deflection bound appears (interior control "
+               f"with S'' = 0, confirmed by the LP of canonical_systems.lp_check). "
                f"{sh.STATUS_MESSAGES[sh.Status.STRUCTURE_VIOLATED]}")
     return replace(result, status=sh.Status.STRUCTURE_VIOLATED, message=message)
-
-
-def _failed(message: str, structure: BangBangStructure, problem: sh.MPBVP,
-            method: sh.MultipleShooting) -> sh.SolveResult:
-    result = sh.solve(problem, method)
-    return replace(result, message=f"{result.message} (continuation: {message})")

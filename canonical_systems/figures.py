@@ -19,9 +19,11 @@ Implemented:
   the :class:`~canonical_systems.linear_models.LinearModel` matrices (see
   :func:`step_responses`).
 
-Figures 1 and 2 are a photograph and a sketch; figures 5-11 and A.1 belong to
-the cases E-H and raise :class:`~canonical_systems.parameters.ParameterError`
-("not implemented yet") until those cases exist.
+Figure 6 comes from :mod:`canonical_systems.figures_fg`; figures 5 (and the
+``phi_max`` sweep "5-sweep") from :mod:`canonical_systems.figures_e`; 7-11
+and A.1 from :mod:`canonical_systems.figures_h`.  Figures 1 and 2 are a
+photograph and a sketch and raise
+:class:`~canonical_systems.parameters.ParameterError`.
 
 Every figure is saved as PNG and PDF.  Existing figure files are replaced;
 each file is written atomically (:func:`canonical_systems.io.write_files`),
@@ -44,7 +46,6 @@ from .parameters import ParameterError, default_parameters, resolve_parameters
 
 __all__ = [
     "FIGURES",
-    "LATER_FIGURES",
     "STEP_CASES",
     "figure3_solution",
     "make_figure",
@@ -54,11 +55,6 @@ __all__ = [
 
 #: The four motor models of Fig. 4, in plotting order.
 STEP_CASES: tuple[str, ...] = ("A", "B", "C", "D")
-
-#: Figures of the paper that will be computed once their case exists.
-LATER_FIGURES: Mapping[str, str] = {
-    "5": "case E (constrained deflection, Sec. 4)",
-}
 
 #: Figures of the paper that are not computed results.
 _NOT_COMPUTED: Mapping[str, str] = {
@@ -351,7 +347,8 @@ def make_figure(number: str, out_dir: Path | str) -> list[Path]:
     Parameters
     ----------
     number : str
-        Figure number as printed in the paper: ``"3"`` or ``"4"``.
+        Figure number as printed in the paper (``"3"`` .. ``"11"``, ``"A1"``)
+        or ``"5-sweep"`` (objective against ``phi_max``, case E).
     out_dir : Path or str
         Directory for the files, created if missing.
 
@@ -365,32 +362,27 @@ def make_figure(number: str, out_dir: Path | str) -> list[Path]:
     ------
     ParameterError
         For a figure that is not computed here: unknown numbers (the message
-        lists the known ones), the photograph and sketch (1, 2), and the
-        figures of later cases (5-11, A1: "not implemented yet").
+        lists the known ones) and the photograph and sketch (1, 2).
     PermissionError
         If ``out_dir`` lies under ``data/reference/``.
     """
     key = _normalise(number)
-    from . import figures_h  # case H's figures (7-11, A1) live in their own module
+    # Case E's (5, and the phi_max sweep "5-sweep") and case H's figures
+    # (7-11, A1) live in their own modules.
+    from . import figures_e, figures_h
 
+    if key in figures_e.FIGURES_E:
+        return figures_e.FIGURES_E[key](out_dir)
     if key in figures_h.FIGURES_H:
         return figures_h.make_figure(key, out_dir)
     if key not in _FIGURES:
-        implemented = ", ".join(FIGURES + figures_h.FIGURES_H)
-        if key in LATER_FIGURES:
-            raise ParameterError(
-                f"figure {number!r} is not implemented yet: it belongs to {LATER_FIGURES[key]}; "
-                f"implemented figures: {implemented}"
-            )
+        implemented = ", ".join(FIGURES + tuple(figures_e.FIGURES_E) + figures_h.FIGURES_H)
         if key in _NOT_COMPUTED:
             raise ParameterError(
                 f"figure {number!r} is {_NOT_COMPUTED[key]}, not a computed result; "
                 f"implemented figures: {implemented}"
             )
-        raise ParameterError(
-            f"unknown figure {number!r}; known figures: {implemented} (implemented), "
-            f"{', '.join(LATER_FIGURES)} (not implemented yet)"
-        )
+        raise ParameterError(f"unknown figure {number!r}; known figures: {implemented}")
     figure, stem = _FIGURES[key]()
     out_dir = Path(out_dir)
     png, pdf = _writers(figure)

@@ -169,7 +169,7 @@ def test_human_summary(capsys, fake_solver):
 @pytest.mark.parametrize("as_json", [False, True])
 def test_non_converged_exits_1_with_status_and_message(capsys, tmp_path, fake_solver, as_json):
     fake_solver.result = FakeResult(
-        status=1, status_name="MAX_ITERATIONS", success=False, message="iteration limit reached"
+        status=1, status_name="MAX_ITERATIONS", success=False, message="MAX_ITERATIONS: iteration limit reached"
     )
     flags = ["--json"] if as_json else []
     code, out, err = run(capsys, "solve", "D", "--out", "run", "--plot", *flags)

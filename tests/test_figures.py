@@ -32,7 +32,6 @@ from scipy.integrate import solve_ivp
 from canonical_systems.analytic import case_a_optimal_trajectory, switching_function_analytic
 from canonical_systems.figures import (
     FIGURES,
-    LATER_FIGURES,
     figure3_solution,
     make_figure,
     step_response,
@@ -81,9 +80,8 @@ def test_figures_are_replaced_atomically(figure_files):
 
 @pytest.mark.parametrize(
     ("number", "named"),
-    [("99", "unknown figure '99'; known figures: 3, 4, 6, 7, 8, 9, 10, 11, A1 (implemented), 5"),
+    [("99", "unknown figure '99'; known figures: 3, 4, 6, 5, 5-SWEEP, 7, 8, 9, 10, 11, A1"),
      ("", "unknown figure ''"),
-     ("5", "figure '5' is not implemented yet: it belongs to case E"),
      ("12", "unknown figure '12'"),
      ("2", "not a computed result")],
 )
@@ -92,13 +90,6 @@ def test_figures_that_are_not_computed_raise_naming_the_figure(tmp_path, number,
         make_figure(number, tmp_path / "figs")
     assert named in str(info.value)
     assert not (tmp_path / "figs").exists()
-
-
-def test_every_later_figure_is_reported_not_implemented(tmp_path):
-    assert set(LATER_FIGURES) == {"5"}
-    for number in LATER_FIGURES:
-        with pytest.raises(ParameterError, match="not implemented yet"):
-            make_figure(number, tmp_path)
 
 
 # ----------------------------------------------------------------------------
