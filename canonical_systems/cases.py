@@ -63,6 +63,9 @@ class CaseSolution:
         Continuation steps taken from the analytic case-A solution.
     wall_time : float
         Seconds for the whole case solve (homotopy included).
+    structure_changes : tuple of str
+        Every change of the arc structure made on the way (inserted or
+        dropped switches, contact points), for the report.
     """
 
     case: str
@@ -73,6 +76,7 @@ class CaseSolution:
     check: PontryaginCheck | None
     homotopy_steps: int = 0
     wall_time: float = 0.0
+    structure_changes: tuple[str, ...] = ()
     boundary_arcs: list[tuple[float, float]] = field(default_factory=list)
 
     @property
@@ -168,6 +172,7 @@ def solve_linear_case(case: str, params: Mapping[str, Any]) -> CaseSolution:
     umax, tf = float(params["umax"]), float(params["tf"])
     structure, times = analytic_start(params)
     current = solve_structure(homotopy_model(case, params, 0.0), umax, tf, structure, times)
+    changes = current.changes
     h, step, steps = 0.0, 1.0, 0
     while current.result.success and h < 1.0:
         target = min(1.0, h + step)
@@ -175,6 +180,7 @@ def solve_linear_case(case: str, params: Mapping[str, Any]) -> CaseSolution:
                                 current.structure, current.result.times)
         steps += 1
         if trial.result.success:
+            changes += trial.changes
             h, current = target, trial
             continue
         step /= 2.0
@@ -183,7 +189,8 @@ def solve_linear_case(case: str, params: Mapping[str, Any]) -> CaseSolution:
     return CaseSolution(case=case, params=dict(params), model=homotopy_model(case, params, 1.0),
                         structure=current.structure, result=current.result,
                         check=current.check, homotopy_steps=steps,
-                        wall_time=time.perf_counter() - started)
+                        wall_time=time.perf_counter() - started,
+                        structure_changes=changes + current.changes)
 
 
 def solve_constrained_case(params: Mapping[str, Any], progress: bool = False) -> CaseSolution:
@@ -192,11 +199,13 @@ def solve_constrained_case(params: Mapping[str, Any], progress: bool = False) ->
     unconstrained = solve_linear_case("D", {k: v for k, v in params.items() if k != "phi_max"})
     if not unconstrained.result.success:
         return replace(unconstrained, case="E", params=dict(params))
-    result, structure, check, steps = solve_deflection_case(params, unconstrained, progress)
+    result, structure, check, steps, changes = solve_deflection_case(params, unconstrained,
+                                                                     progress)
     return CaseSolution(case="E", params=dict(params), model=unconstrained.model,
                         structure=structure, result=result, check=check,
                         homotopy_steps=unconstrained.homotopy_steps + steps,
-                        wall_time=time.perf_counter() - started)
+                        wall_time=time.perf_counter() - started,
+                        structure_changes=unconstrained.structure_changes + changes)
 
 
 def solve_case(case: str, params: Mapping[str, Any]) -> CaseSolution:
@@ -279,7 +288,8 @@ def continue_in_tf(case: str, params: Mapping[str, Any], tf_values: npt.ArrayLik
         solutions.append(CaseSolution(case=case, params={**params, "tf": float(tf)},
                                       model=model, structure=solved.structure,
                                       result=solved.result, check=solved.check,
-                                      wall_time=time.perf_counter() - started))
+                                      wall_time=time.perf_counter() - started,
+                                      structure_changes=solved.changes))
         bar.update(solved.result.success, f"tf={tf:.4g} switches={len(solved.result.switching_times)}")
     bar.close()
     return solutions

@@ -174,6 +174,9 @@ def _solve(args: argparse.Namespace) -> int:
     from canonical_systems.cases import solve_case
 
     solution = solve_case(args.case, params)
+    for change in getattr(solution, "structure_changes", ()):
+        # Structure changes are always reported (stderr, so --json stays one object).
+        print(f"shooting solve: structure: {change}", file=sys.stderr)
     summary = summarize(solution)
     print(strict_json(summary) if args.json else _human_summary(solution))
     result = solution.result

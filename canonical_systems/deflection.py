@@ -141,6 +141,8 @@ def solve_deflection_case(params: Mapping[str, Any], unconstrained,
     check : PontryaginCheck or None
     steps : int
         Accepted continuation steps.
+    changes : tuple of str
+        The structure changes made (contact points, switches inserted).
     """
     model = unconstrained.model
     umax, tf, phi_max = float(params["umax"]), float(params["tf"]), float(params["phi_max"])
@@ -149,10 +151,13 @@ def solve_deflection_case(params: Mapping[str, Any], unconstrained,
     t_peak, d_peak = max(deflection_extrema(model, result), key=lambda e: abs(e[1]))
     if abs(d_peak) <= phi_max:
         constraint = DeflectionConstraint(DEFLECTION_GRADIENT, phi_max)
-        return result, structure, check_pontryagin(model, umax, structure, result, constraint), 0
+        return (result, structure, check_pontryagin(model, umax, structure, result, constraint),
+                0, ())
     # At phi = |d_peak| a contact point at t_peak with mu = 0 is exact.
     phi = abs(d_peak)
     structure, times = insert_contact(structure, result.times, t_peak, int(np.sign(d_peak)))
+    changes = [f"contact point inserted at t = {t_peak:.6g} s (deflection {d_peak:.6g} rad "
+               f"reaches the bound at phi_max = {abs(d_peak):.6g} rad)"]
     guess_sol, guess_times, mu = result.sol, times, np.zeros(1)
     steps = repairs = 0
     last, last_structure, last_phi = result, unconstrained.structure, phi
@@ -193,10 +198,11 @@ def solve_deflection_case(params: Mapping[str, Any], unconstrained,
         if run.success and not rejected:
             return last, structure, check_pontryagin(
                 model, umax, structure, last, DeflectionConstraint(DEFLECTION_GRADIENT, phi_max)
-            ), steps
+            ), steps, tuple(changes)
         if not rejected:
             why = f"Newton failed below it: {run.message}"
-            return _structure_change(last, last_phi, phi_max, why), last_structure, None, steps
+            return (_structure_change(last, last_phi, phi_max, why), last_structure, None, steps,
+                    tuple(changes))
         value, failed, check = rejected[-1]
         contacts = failed.switching_times[np.array(structure.kinds) != 0]
         where = _violation(model, failed, value, contacts)
@@ -205,14 +211,18 @@ def solve_deflection_case(params: Mapping[str, Any], unconstrained,
             # The deflection reaches the bound at another extremum: add a contact there.
             old = structure
             structure, guess_times = insert_contact(structure, failed.times, where[0], where[2])
+            changes.append(f"contact point inserted at t = {where[0]:.6g} s at phi_max = "
+                           f"{value:.6g} rad")
             mu = _contact_mu(old, failed, int(np.searchsorted(guess_times, where[0])))
         elif zeros:
             # Sigma changed sign inside an arc: a switch the structure lacks.
             structure, guess_times = split_at_zeros(model, structure, failed, zeros)
+            changes.append("switches inserted at t = " + ", ".join(f"{z:.6g}" for z in zeros)
+                           + f" s at phi_max = {value:.6g} rad")
             mu = failed.parameters
         else:
             return (_structure_change(last, last_phi, phi_max, check.message),
-                    last_structure, None, steps)
+                    last_structure, None, steps, tuple(changes))
         repairs += 1
         if repairs > MAX_REPAIRS:
             break
@@ -221,7 +231,7 @@ def solve_deflection_case(params: Mapping[str, Any], unconstrained,
         method = shooting_method(model, guess_times)
     return (_structure_change(last, last_phi, phi_max,
                               f"more than {MAX_REPAIRS} structure repairs"),
-            last_structure, None, steps)
+            last_structure, None, steps, tuple(changes))
 
 
 def _structure_change(result: sh.SolveResult, reached: float, target: float,

@@ -41,7 +41,12 @@ class StructuredSolution:
     result: sh.SolveResult
     structure: BangBangStructure
     check: PontryaginCheck | None
-    repairs: int
+    changes: tuple[str, ...] = ()
+
+    @property
+    def repairs(self) -> int:
+        """Number of structure changes made."""
+        return len(self.changes)
 
 
 def shooting_method(model: LinearModel, times: npt.ArrayLike, tol: float = 1e-9
@@ -141,7 +146,7 @@ def solve_structure(model: LinearModel, umax: float, tf: float, structure: BangB
     conditions hold: insert the switches the switching function asks for,
     drop an arc that Newton collapses (status ``STRUCTURE_VIOLATED``)."""
     times = np.asarray(times, dtype=float)
-    repairs = 0
+    changes: list[str] = []
     while True:
         problem = bang_bang_problem(model, umax, tf, structure, times, state_guess=state_guess)
         result = sh.solve(problem, method or shooting_method(model, times))
@@ -149,24 +154,27 @@ def solve_structure(model: LinearModel, umax: float, tf: float, structure: BangB
         if not result.success:
             smaller = (remove_shortest_arc(structure, result.times)
                        if result.status == sh.Status.STRUCTURE_VIOLATED else None)
-            if smaller is None or repairs >= MAX_REPAIRS:
-                return StructuredSolution(result, structure, None, repairs)
+            if smaller is None or len(changes) >= MAX_REPAIRS:
+                return StructuredSolution(result, structure, None, tuple(changes))
+            k = int(np.argmin(np.diff(result.times)))
+            changes.append(f"dropped arc {k} (Newton collapsed it near t = "
+                           f"{result.times[k]:.6g} s)")
             structure, times = smaller
             state_guess = None
-            repairs += 1
             continue
         check = check_pontryagin(model, umax, structure, result)
         if check.ok:
-            return StructuredSolution(result, structure, check, repairs)
+            return StructuredSolution(result, structure, check, tuple(changes))
         new = missing_switches(model, structure, result)
-        if not new or repairs >= MAX_REPAIRS:
+        if not new or len(changes) >= MAX_REPAIRS:
             failed = replace(result, status=sh.Status.STRUCTURE_VIOLATED,
                              message=f"STRUCTURE_VIOLATED: {check.message}. "
                                      f"{sh.STATUS_MESSAGES[sh.Status.STRUCTURE_VIOLATED]}")
-            return StructuredSolution(failed, structure, check, repairs)
+            return StructuredSolution(failed, structure, check, tuple(changes))
+        changes.append("inserted switch" + ("es" if len(new) > 1 else "") + " at t = "
+                       + ", ".join(f"{t:.6g}" for t in new) + " s (sigma changed sign)")
         structure, times = insert_switches(model, result, new)
         state_guess = _callable_guess(result)
-        repairs += 1
 
 
 def _callable_guess(result: sh.SolveResult):
