@@ -309,7 +309,7 @@ def _sweep(args: argparse.Namespace) -> int:
     try:
         outcome = run_sweep(plan, args.out, workers=args.workers, scheduler=args.scheduler,
                             force=args.force)
-    except (SweepError, FileExistsError, PermissionError) as exc:
+    except (ParameterError, SweepError, FileExistsError, PermissionError) as exc:
         return fail(exc)
     except KeyboardInterrupt:
         print(f"shooting sweep: interrupted; finished grid lines are kept in "
