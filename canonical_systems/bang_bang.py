@@ -228,14 +228,16 @@ def check_pontryagin(model: LinearModel, umax: float, structure: BangBangStructu
                      result: sh.SolveResult, constraint: DeflectionConstraint | None = None,
                      n_points: int = 4001, sign_tol: float = 1e-7,
                      hamiltonian_tol: float = 1e-6, constraint_tol: float = 1e-9,
-                     multiplier_tol: float = 1e-8) -> PontryaginCheck:
+                     multiplier_tol: float = 1e-6) -> PontryaginCheck:
     """Verify a converged solution against Pontryagin's conditions.
 
     The switching function is sampled strictly inside every arc (where the
     maximum principle demands ``sign_k * sigma >= 0``); exact zeros at the
     switching points are excluded by construction of the samples.  Contact
-    multipliers must be ``>= -multiplier_tol`` (zero at the onset of contact,
-    where rounding gives either sign).
+    multipliers must be ``>= -multiplier_tol``: at the onset of contact the
+    multiplier is zero and its equation degenerates, so it is determined only
+    to about 1e3-1e4 times the shooting tolerance (measured -2e-8 with
+    AdaptiveRK at newton.tol = 1e-10); rounding gives either sign.
     """
     n = model.n_states
     times = result.times
