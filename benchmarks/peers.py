@@ -750,7 +750,7 @@ def instrument():
     wrap(system, "jacobian", "jacobian()")
     wrap(system, "refresh_grid", "step selection (refresh_grid)")
     wrap(system, "dense_solution", "dense output")
-    for kernel in ("evaluate_residual", "evaluate_jacobian", "assemble_segments"):
+    for kernel in ("evaluate", "assemble_segments"):
         wrap(assemble, kernel, f"kernel {kernel}")
     wrap(spla, "splu", "splu")
     wrap(shooting.newton._Factorization, "solve", "LU solves (+ Broyden)")
@@ -781,7 +781,7 @@ def profile_rows(case: Case, repeats: int) -> list[str]:
         if label == "ExactLinear":
             floor_name = "exact propagation + sensitivities"
         else:
-            floor_name = "kernel evaluate_jacobian"
+            floor_name = "jacobian()"
         floor_seconds, floor_calls = per.get(floor_name, (math.nan, 0))
         floor_each = floor_seconds / floor_calls if floor_calls else math.nan
         top = ["pack guess", "affinity probe", "step selection (refresh_grid)", "residual()",

@@ -90,7 +90,10 @@ class ShootingSystem:
             empty_i = np.empty(0, dtype=np.int64)
             code, _ = self._exact(z, F, False, empty_i, empty_i, np.empty(0))
         else:
-            code = int(assemble.evaluate_residual(*self._common(z), F, self.counter))
+            empty_i = np.empty(0, dtype=np.int64)
+            code, _ = assemble.evaluate(*self._common(z), F, False, empty_i, empty_i,
+                                        np.empty(0), self.counter)
+            code = int(code)
         if code != OK:
             F.fill(np.nan)  # partly written: never report it as a residual
         return code, F
@@ -106,8 +109,8 @@ class ShootingSystem:
         if self.exact is not None:
             code, nnz = self._exact(z, F, True, rows, cols, vals)
         else:
-            code, nnz = assemble.evaluate_jacobian(*self._common(z), F, rows, cols, vals,
-                                                   self.counter)
+            code, nnz = assemble.evaluate(*self._common(z), F, True, rows, cols, vals,
+                                          self.counter)
         if code != OK:
             F.fill(np.nan)
             return int(code), F, None

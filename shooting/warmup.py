@@ -34,7 +34,7 @@ def demo_boundary(times, ya, yb, p, c, out):
     out[1] = yb[0] - np.sin(1.0)
     return 0
 
-_KERNELS = ("evaluate_residual", "evaluate_jacobian", "select_grids", "record_dense")
+_KERNELS = ("evaluate", "assemble_segments", "select_grids", "record_dense")
 
 
 def warmup_kernels() -> dict[str, float]:

@@ -243,8 +243,8 @@ def _local_jacobian(bc, interior, k, times, args, p, consts, out, J):
 def _assemble(rhs, bc, interior, z, n, n_p, p_col, seg_arc, time_col, fixed_times,
               grid, grid_offsets, point_row, point_size, consts, A, b, nodes, fsal,
               F, with_jac, rows, cols, vals, counter):
-    """Shared body of :func:`evaluate_residual` and :func:`evaluate_jacobian`:
-    integrate every segment, then assemble.  Returns (code, nnz)."""
+    """Body of :func:`evaluate`: integrate every segment, then assemble.
+    Returns (code, nnz)."""
     n_seg = seg_arc.size
     n_arcs = time_col.size - 1
     m = n + 2 + n_p
@@ -339,39 +339,24 @@ def _assemble_rows(bc, interior, z, n, n_p, p_col, seg_arc, time_col, times, poi
     return OK, nnz
 
 
-_ASSEMBLE_ARGS = (RHS_TYPE, BOUNDARY_TYPE, INTERIOR_TYPE, _vf, _i8, _i8, _i8, _vi, _vi, _vf,
-                  _vf, _vi, _vi, _vi, _vf, _mf, _vf, _vf, types.boolean, _vf)
+@njit(types.UniTuple(types.int64, 2)(RHS_TYPE, BOUNDARY_TYPE, INTERIOR_TYPE, _vf, _i8, _i8, _i8,
+                                     _vi, _vi, _vf, _vf, _vi, _vi, _vi, _vf, _mf, _vf, _vf,
+                                     types.boolean, _vf, types.boolean, _vi, _vi, _vf, _vi),
+      cache=True)
+def evaluate(rhs, bc, interior, z, n, n_p, p_col, seg_arc, time_col, fixed_times, grid,
+             grid_offsets, point_row, point_size, consts, A, b, nodes, fsal, F, with_jac,
+             rows, cols, vals, counter):
+    """Residual ``F(z)`` (n_z,) of the shooting system on a frozen grid and,
+    with ``with_jac``, its Jacobian in COO form (``rows``, ``cols``, ``vals``,
+    at least :meth:`shooting.layout.Layout.nnz_bound` entries; empty arrays
+    otherwise).  One kernel for both keeps the compile time down.
 
-
-@njit(types.int64(*_ASSEMBLE_ARGS, _vi), cache=True)
-def evaluate_residual(rhs, bc, interior, z, n, n_p, p_col, seg_arc, time_col, fixed_times,
-                      grid, grid_offsets, point_row, point_size, consts, A, b, nodes, fsal,
-                      F, counter):
-    """Residual ``F(z)`` (n_z,) of the shooting system on a frozen grid.
-
-    Returns a code from :mod:`shooting.kernels.codes`; ``counter[0]`` is
-    incremented by the number of right-hand-side evaluations.
-    """
-    empty_i = np.empty(0, dtype=np.int64)
-    empty_f = np.empty(0)
-    code, _ = _assemble(rhs, bc, interior, z, n, n_p, p_col, seg_arc, time_col, fixed_times,
-                        grid, grid_offsets, point_row, point_size, consts, A, b, nodes, fsal,
-                        F, False, empty_i, empty_i, empty_f, counter)
-    return code
-
-
-@njit(types.UniTuple(types.int64, 2)(*_ASSEMBLE_ARGS, _vi, _vi, _vf, _vi), cache=True)
-def evaluate_jacobian(rhs, bc, interior, z, n, n_p, p_col, seg_arc, time_col, fixed_times,
-                      grid, grid_offsets, point_row, point_size, consts, A, b, nodes, fsal,
-                      F, rows, cols, vals, counter):
-    """Residual ``F(z)`` and its Jacobian in COO form (``rows``, ``cols``, ``vals``).
-
-    The COO arrays must hold at least :meth:`shooting.layout.Layout.nnz_bound`
-    entries.  Returns ``(code, nnz)``.
+    Returns ``(code, nnz)``; ``counter[0]`` is incremented by the number of
+    right-hand-side evaluations.
     """
     return _assemble(rhs, bc, interior, z, n, n_p, p_col, seg_arc, time_col, fixed_times,
                      grid, grid_offsets, point_row, point_size, consts, A, b, nodes, fsal,
-                     F, True, rows, cols, vals, counter)
+                     F, with_jac, rows, cols, vals, counter)
 
 
 @njit(types.int64(RHS_TYPE, _vf, _i8, _i8, _i8, _vi, _vi, _vf, _vf, _vf, _vf, _mf, _vf, _vf,
