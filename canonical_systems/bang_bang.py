@@ -116,14 +116,43 @@ def exact_guess(model: LinearModel, umax: float, times: npt.NDArray[np.float64],
     n = model.n_states
     n_arcs = structure.n_arcs
     x_start = np.zeros((n_arcs, n))
-    lam_end = np.zeros((n_arcs, n))
-    lam_end[-1, -1] = 1.0
     x = np.zeros(n)
     for k in range(n_arcs):
         x_start[k] = x
         forward = _propagator(model, umax, structure.signs[k], times[k + 1] - times[k])
         x = (forward @ np.append(x, 1.0))[:n]
-    return _ArcGuess(model, umax, np.asarray(times, dtype=float), structure, x_start, lam_end)
+    return _ArcGuess(model, umax, np.asarray(times, dtype=float), structure, x_start)
+
+
+def exact_node_values(model: LinearModel, umax: float, times: npt.NDArray[np.float64],
+                      structure: BangBangStructure, segments_per_arc: tuple[int, ...]
+                      ) -> npt.NDArray[np.float64]:
+    """The values of :func:`exact_guess` at the shooting nodes, shape (n_seg, 2n).
+
+    The nodes of arc ``k`` are ``m_k`` equal steps apart, so two matrix
+    exponentials per arc (one step forward for the states, one backward for
+    the adjoints) give all of them by recurrence, instead of two per node.
+    """
+    n = model.n_states
+    times = np.asarray(times, dtype=float)
+    states, adjoints = [], []
+    x = np.zeros(n)
+    for k, m in enumerate(segments_per_arc):
+        step = _propagator(model, umax, structure.signs[k], (times[k + 1] - times[k]) / m)
+        for _ in range(m):
+            states.append(x)
+            x = (step @ np.append(x, 1.0))[:n]
+    lam = np.zeros(n)
+    lam[-1] = 1.0
+    for k in reversed(range(len(segments_per_arc))):
+        m = segments_per_arc[k]
+        back = expm(model.A.T * ((times[k + 1] - times[k]) / m))
+        arc = []
+        for _ in range(m):
+            lam = back @ lam
+            arc.append(lam)
+        adjoints = arc[::-1] + adjoints
+    return np.hstack([np.array(states), np.array(adjoints)])
 
 
 @dataclass(frozen=True)
@@ -133,7 +162,6 @@ class _ArcGuess:
     times: npt.NDArray[np.float64]
     structure: BangBangStructure
     x_start: npt.NDArray[np.float64]
-    lam_end: npt.NDArray[np.float64]
 
     def __call__(self, t: float, arc: int) -> npt.NDArray[np.float64]:
         n = self.model.n_states

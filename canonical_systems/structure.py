@@ -19,7 +19,8 @@ from scipy.optimize import brentq
 
 import shooting as sh
 
-from .bang_bang import BangBangStructure, PontryaginCheck, bang_bang_problem, check_pontryagin
+from .bang_bang import (BangBangStructure, PontryaginCheck, bang_bang_problem,
+                        check_pontryagin, exact_node_values)
 from .linear_models import LinearModel
 
 #: Largest stiffness-scaled length of one shooting segment: the adjoints grow
@@ -62,10 +63,7 @@ def shooting_method(model: LinearModel, times: npt.ArrayLike, tol: float = 1e-9
     span = SEGMENT_SPAN / max(rho, 1e-12)
     lengths = np.diff(np.asarray(times, dtype=float))
     nodes = tuple(max(2, int(np.ceil(length / span))) for length in lengths)
-    # The dense output integrates forward from the nodes, where the adjoints'
-    # fast modes grow by up to e^SEGMENT_SPAN per segment: hence rtol 1e-12.
-    dense = sh.AdaptiveRK(rtol=1e-12, atol=1e-14)
-    return sh.MultipleShooting(nodes=nodes, integrator=sh.ExactLinear(dense=dense),
+    return sh.MultipleShooting(nodes=nodes, integrator=sh.ExactLinear(),
                                newton=sh.NewtonOptions(tol=tol, max_iterations=60))
 
 
@@ -148,8 +146,12 @@ def solve_structure(model: LinearModel, umax: float, tf: float, structure: BangB
     times = np.asarray(times, dtype=float)
     changes: list[str] = []
     while True:
+        method = method or shooting_method(model, times)
+        if state_guess is None:
+            state_guess = exact_node_values(model, umax, times, structure,
+                                            method.segments_per_arc(structure.n_arcs))
         problem = bang_bang_problem(model, umax, tf, structure, times, state_guess=state_guess)
-        result = sh.solve(problem, method or shooting_method(model, times))
+        result = sh.solve(problem, method)
         method = None
         if not result.success:
             smaller = (remove_shortest_arc(structure, result.times)

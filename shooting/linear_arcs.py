@@ -22,6 +22,7 @@ from .kernels.codes import NONFINITE, NONPOSITIVE_ARC, OK, USER_ERROR
 from .kernels.expm import expm_small
 from .layout import Layout
 from .problem import MPBVP
+from .solution import DenseSolution
 
 _SQRT_EPS = 1.4901161193847656e-08
 
@@ -176,3 +177,66 @@ class AffineArcPropagator:
                 return code, y_end, S
             S[:, :, n + 2 + j] = (shifted - y_end) / delta
         return OK, y_end, S
+
+    def dense(self, z: npt.NDArray[np.float64], dense_step: float
+              ) -> tuple[int, DenseSolution | None]:
+        """Exact dense output: quintic Hermite interpolation between exact values.
+
+        Every segment is split into ``q`` equal substeps with
+        ``rho(A_k) * substep <= dense_step``; values come from the exact
+        one-substep map, first and second derivatives from ``f = A y + c``
+        and ``f' = A f``.  The interpolation error per substep is about
+        ``(rho h)^6 / 46080`` of the fastest mode (5e-9 for 0.25).
+        """
+        lay = self.layout
+        n = lay.n_states
+        times = lay.times(z)
+        if np.any(np.diff(times) <= 0):
+            return NONPOSITIVE_ARC, None
+        p = lay.parameters(z).copy()
+        nodes = lay.node_values(z)
+        starts, steps, values, coefficients = [], [], [], []
+        first = 0
+        for arc, m in enumerate(lay.segments_per_arc):
+            matrices = self.arc_matrices(arc, times[arc], p)
+            if matrices is None:
+                return USER_ERROR, None
+            A, c, scale = matrices
+            h_seg = (times[arc + 1] - times[arc]) / m
+            rho = float(np.max(np.abs(np.linalg.eigvals(A)))) if n else 0.0
+            q = max(1, int(np.ceil(rho * h_seg / dense_step)))
+            h = h_seg / q
+            aug = np.zeros((n + 1, n + 1))
+            aug[:n, :n] = A * h
+            aug[:n, n] = c * h
+            E = expm_balanced(aug, scale)
+            # Exact values at all q + 1 substep points of all m segments at once:
+            # [y; 1] after i substeps is E^i [y0; 1].
+            powers = np.empty((q + 1, n + 1, n + 1))
+            powers[0] = np.eye(n + 1)
+            for i in range(q):
+                powers[i + 1] = E @ powers[i]
+            augmented = np.hstack([nodes[first:first + m], np.ones((m, 1))])
+            y = np.einsum("mj,qkj->mqk", augmented, powers)[:, :, :n]   # (m, q + 1, n)
+            f = y @ A.T + c
+            d = h * f
+            s2 = h * h * (f @ A.T)
+            y0, y1 = y[:, :-1], y[:, 1:]
+            d0, d1, s0, s1 = d[:, :-1], d[:, 1:], s2[:, :-1], s2[:, 1:]
+            r0 = y1 - y0 - d0 - 0.5 * s0
+            r1 = d1 - d0 - s0
+            r2 = s1 - s0
+            Q = np.stack([d0, 0.5 * s0, 10 * r0 - 4 * r1 + 0.5 * r2, -15 * r0 + 7 * r1 - r2,
+                          6 * r0 - 3 * r1 + 0.5 * r2], axis=-1)          # (m, q, n, 5)
+            start = times[arc] + h_seg * np.arange(m)
+            # Order the substeps by time: segment-major, substep-minor.
+            values.append(y0.reshape(m * q, n))
+            coefficients.append(Q.reshape(m * q, n, 5))
+            starts.append((start[:, None] + h * np.arange(q)).ravel())
+            steps.append(np.full(m * q, h))
+            first += m
+        y_start = np.concatenate(values)
+        if not np.all(np.isfinite(y_start)):
+            return NONFINITE, None
+        return OK, DenseSolution(np.concatenate(starts), np.concatenate(steps), y_start,
+                                 np.concatenate(coefficients), times)

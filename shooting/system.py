@@ -147,9 +147,7 @@ class ShootingSystem:
     def dense_solution(self, z: npt.NDArray[np.float64]) -> tuple[int, DenseSolution | None]:
         """Dense output of the trajectory encoded in ``z`` on the current grid."""
         if self.exact is not None:
-            code = self._select_grid(z, self.integrator.dense)
-            if code != OK:
-                return code, None
+            return self.exact.dense(z, self.integrator.dense_step)
         lay = self.layout
         n_steps = self.grid.size - lay.n_segments
         t_start = np.empty(n_steps)

@@ -52,7 +52,7 @@ def test_exact_linear_matches_adaptive_rk_on_case_d():
     structure, times = analytic_start(params)
     problem = bang_bang_problem(solution.model, 1.0, 1.0, structure, times)
     results = {}
-    for integrator in (sh.ExactLinear(dense=sh.AdaptiveRK(rtol=1e-12, atol=1e-14)),
+    for integrator in (sh.ExactLinear(),
                        sh.AdaptiveRK(rtol=1e-11, atol=1e-13)):
         result = sh.solve(problem, sh.MultipleShooting(
             nodes=solution.result.segments_per_arc, integrator=integrator,
@@ -63,6 +63,17 @@ def test_exact_linear_matches_adaptive_rk_on_case_d():
         assert result.sol(1.0)[4] == pytest.approx(reference, rel=1e-9)
     np.testing.assert_allclose(results["ExactLinear"].switching_times,
                                results["AdaptiveRK"].switching_times, atol=1e-10)
+    # The exact dense output (quintic Hermite between exact substeps) agrees
+    # with DOPRI5's continuous extension at rtol 1e-11, component by
+    # component relative to each component's size, away from the switches
+    # where the two solutions' switching times differ by ~1e-11 s.  1e-7:
+    # lambda3 is only 1e-4 in size, where the reference's absolute error
+    # (atol 1e-13 per step, accumulated) is a few 1e-8 of it.
+    t = np.linspace(0.0, 1.0, 997)
+    t = t[np.min(np.abs(t[:, None] - results["ExactLinear"].times[None, :]), axis=1) > 1e-6]
+    exact, rk = results["ExactLinear"].sol(t), results["AdaptiveRK"].sol(t)
+    scale = np.max(np.abs(rk), axis=1, keepdims=True)
+    assert np.max(np.abs(exact - rk) / scale) < 1e-7
 
 
 def test_exact_jacobian_matches_finite_differences():
