@@ -71,17 +71,17 @@ class AffineArcPropagator:
             return None
         return self._out.copy()
 
-    def arc_matrices(self, arc: int, t: float, p: npt.NDArray[np.float64], cached: bool = True):
+    def arc_matrices(self, arc: int, t: float, p: npt.NDArray[np.float64]):
         """``(A_k, c_k)`` of ``arc`` probed at time ``t``, or None on a user error.
 
         Autonomy is checked once (:meth:`check_affine`), so later calls reuse
         the matrices of the same arc, parameters and constants.
         """
         key = (arc, p.tobytes(), self.constants.tobytes())
-        if cached and key in self._cache:
+        if key in self._cache:
             return self._cache[key]
         matrices = self._probe(arc, t, p)
-        if matrices is not None and cached:
+        if matrices is not None:
             self._cache[key] = matrices
         return matrices
 
@@ -106,26 +106,35 @@ class AffineArcPropagator:
         return A, c, balancing(aug)
 
     def check_affine(self, z: npt.NDArray[np.float64], tol: float) -> str | None:
-        """Why the arcs are not affine and autonomous at ``z``, or None."""
+        """Why the arcs are not affine and autonomous at ``z``, or None.
+
+        Per arc: the probe ``(A, c)`` at the arc's start, then ``f`` at a
+        random state and at zero, at both ends of the arc: ``f(t, y) = A y +
+        c`` must hold at both (a time-dependent ``A`` or ``c`` would show at
+        the end).
+        """
         lay = self.layout
         times = lay.times(z)
         p = lay.parameters(z).copy()
         rng = np.random.default_rng(0)
+        zero = np.zeros(lay.n_states)
         for arc in range(times.size - 1):
-            probe = self.arc_matrices(arc, times[arc], p, cached=False)
-            later = self.arc_matrices(arc, times[arc + 1], p, cached=False)
-            if probe is None or later is None:
+            probe = self.arc_matrices(arc, times[arc], p)
+            if probe is None:
                 return f"rhs returned an error code on arc {arc}"
             A, c, _ = probe
-            if not (np.allclose(A, later[0], rtol=tol, atol=tol * max(1.0, np.abs(A).max()))
-                    and np.allclose(c, later[1], rtol=tol, atol=tol * max(1.0, np.abs(c).max()))):
-                return f"the rhs of arc {arc} depends on time: ExactLinear needs autonomous arcs"
             y = rng.standard_normal(lay.n_states) * (1.0 + np.abs(lay.node_values(z)).max())
-            f = self._f(arc, times[arc], y, p)
             expected = A @ y + c
-            if f is None or not np.allclose(f, expected, rtol=tol,
-                                            atol=tol * max(1.0, np.abs(expected).max())):
+            atol = tol * max(1.0, np.abs(expected).max())
+            f_start = self._f(arc, times[arc], y, p)
+            if f_start is None or not np.allclose(f_start, expected, rtol=tol, atol=atol):
                 return f"the rhs of arc {arc} is not affine in y: ExactLinear needs y' = A y + c"
+            f_end = self._f(arc, times[arc + 1], y, p)
+            c_end = self._f(arc, times[arc + 1], zero, p)
+            if (f_end is None or c_end is None
+                    or not np.allclose(f_end, expected, rtol=tol, atol=atol)
+                    or not np.allclose(c_end, c, rtol=tol, atol=atol)):
+                return f"the rhs of arc {arc} depends on time: ExactLinear needs autonomous arcs"
         return None
 
     def _propagate(self, z: npt.NDArray[np.float64], p: npt.NDArray[np.float64],
