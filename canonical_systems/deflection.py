@@ -21,7 +21,6 @@ and the result says so with status ``STRUCTURE_VIOLATED``.
 
 from __future__ import annotations
 
-import time
 from dataclasses import replace
 from typing import Any, Mapping
 

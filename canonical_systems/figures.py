@@ -40,7 +40,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.linalg import expm
 
-from .io import Writer, write_files
+from .io import save_figure
 from .linear_models import LinearModel, linear_model
 from .parameters import ParameterError, default_parameters, resolve_parameters
 
@@ -330,17 +330,6 @@ def _normalise(number: object) -> str:
     return str(number).strip().upper().replace(".", "")
 
 
-def _writers(figure: Any) -> tuple[Writer, Writer]:
-    """PNG and PDF writers of ``figure`` for :func:`canonical_systems.io.write_files`."""
-    def png(stream):
-        figure.savefig(stream, format="png", dpi=_DPI)
-
-    def pdf(stream):
-        figure.savefig(stream, format="pdf")
-
-    return png, pdf
-
-
 def make_figure(number: str, out_dir: Path | str) -> list[Path]:
     """Recompute figure ``number`` of the paper and save it into ``out_dir``.
 
@@ -384,6 +373,4 @@ def make_figure(number: str, out_dir: Path | str) -> list[Path]:
             )
         raise ParameterError(f"unknown figure {number!r}; known figures: {implemented}")
     figure, stem = _FIGURES[key]()
-    out_dir = Path(out_dir)
-    png, pdf = _writers(figure)
-    return write_files({out_dir / f"{stem}.png": png, out_dir / f"{stem}.pdf": pdf}, force=True)
+    return save_figure(figure, out_dir, stem, dpi=_DPI)

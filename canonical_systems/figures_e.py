@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from .io import write_files
+from .io import save_figure
 from .parameters import resolve_parameters
 
 __all__ = [
@@ -71,15 +71,7 @@ def _canvas_figure(**kwargs: Any):
 
 
 def _save(figure: Any, out_dir: Path | str, stem: str) -> list[Path]:
-    out_dir = Path(out_dir)
-
-    def png(stream):
-        figure.savefig(stream, format="png", dpi=_DPI)
-
-    def pdf(stream):
-        figure.savefig(stream, format="pdf")
-
-    return write_files({out_dir / f"{stem}.png": png, out_dir / f"{stem}.pdf": pdf}, force=True)
+    return save_figure(figure, out_dir, stem, dpi=_DPI)
 
 
 # ----------------------------------------------------------------------------

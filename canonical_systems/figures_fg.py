@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from .io import write_files
+from .io import save_figure
 from .parameters import resolve_parameters
 
 __all__ = ["TAU_J_MAX", "figure6_data", "make_figure_6"]
@@ -132,13 +132,4 @@ def make_figure_6(out_dir: Path | str) -> list[Path]:
     -------
     list of Path
     """
-    figure = _draw(figure6_data())
-    out_dir = Path(out_dir)
-
-    def png(stream):
-        figure.savefig(stream, format="png", dpi=150)
-
-    def pdf(stream):
-        figure.savefig(stream, format="pdf")
-
-    return write_files({out_dir / "figure6.png": png, out_dir / "figure6.pdf": pdf}, force=True)
+    return save_figure(_draw(figure6_data()), out_dir, "figure6")

@@ -31,7 +31,7 @@ from typing import Any, Mapping
 import numpy as np
 import numpy.typing as npt
 
-from .io import write_files
+from .io import save_figure
 from .parameters import ParameterError, resolve_parameters
 
 DEG = np.pi / 180.0
@@ -279,12 +279,4 @@ def make_figure(number: str, out_dir: Path | str) -> list[Path]:
         raise ParameterError(f"figure {number!r} is not a case-H figure; known: "
                              f"{', '.join(FIGURES_H)}")
     figure, stem = _DRAW[key]()
-    out_dir = Path(out_dir)
-
-    def png(stream):
-        figure.savefig(stream, format="png", dpi=_DPI)
-
-    def pdf(stream):
-        figure.savefig(stream, format="pdf")
-
-    return write_files({out_dir / f"{stem}.png": png, out_dir / f"{stem}.pdf": pdf}, force=True)
+    return save_figure(figure, out_dir, stem, dpi=_DPI)

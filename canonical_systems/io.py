@@ -24,6 +24,7 @@ import numpy as np
 import numpy.typing as npt
 
 __all__ = [
+    "save_figure",
     "RESULT_FILES",
     "Writer",
     "check_targets",
@@ -284,3 +285,35 @@ def write_results(
             raise ValueError(f"extra file {name!r} would replace one of {RESULT_FILES}")
         files[out_dir / name] = write
     return write_files(files, force=force, allow_reference=allow_reference)
+
+
+def save_figure(figure: Any, out_dir: Path | str, stem: str, dpi: int = 150) -> list[Path]:
+    """Save a matplotlib figure as ``out_dir/stem.png`` and ``.pdf``, atomically.
+
+    Figures are regenerated results, so existing files are replaced (each
+    atomically, via :func:`write_files`); ``data/reference/`` stays refused.
+
+    Parameters
+    ----------
+    figure : matplotlib.figure.Figure
+    out_dir : Path or str
+        Created if missing.
+    stem : str
+        File name without extension.
+    dpi : int
+        Resolution of the PNG.
+
+    Returns
+    -------
+    list of Path
+        The PNG and the PDF.
+    """
+    out_dir = Path(out_dir)
+
+    def png(stream: BinaryIO) -> None:
+        figure.savefig(stream, format="png", dpi=dpi)
+
+    def pdf(stream: BinaryIO) -> None:
+        figure.savefig(stream, format="pdf")
+
+    return write_files({out_dir / f"{stem}.png": png, out_dir / f"{stem}.pdf": pdf}, force=True)

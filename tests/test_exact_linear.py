@@ -10,7 +10,7 @@ from shooting.linear_arcs import expm_balanced
 from shooting.system import ShootingSystem
 
 import reference_problems as rp
-from canonical_systems.bang_bang import BangBangStructure, bang_bang_problem
+from canonical_systems.bang_bang import bang_bang_problem
 from canonical_systems.cases import analytic_start, solve_case
 from canonical_systems.linear_models import linear_model
 from canonical_systems.parameters import default_parameters
