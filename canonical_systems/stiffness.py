@@ -35,11 +35,11 @@ from typing import Any, Mapping
 
 import numpy as np
 import numpy.typing as npt
-from scipy.optimize import brentq
 
 import shooting as sh
 
 from .parameters import ParameterError, validate_parameters
+from .structure import wrong_sign_zeros
 from .stiffness_kernels import (CONTACT, HEADER, SWITCH_U1, SWITCH_U2, stiffness_boundary,
                                 stiffness_interior, stiffness_rhs)
 
@@ -60,9 +60,6 @@ __all__ = [
 ]
 
 STATE_NAMES = ("theta", "q", "qdot", "lambda1", "lambda2", "lambda3")
-#: Relative size of a wrong-sign switching-function value that counts as a
-#: missing switch (smaller ones are rounding next to a switching point).
-SIGN_TOLERANCE = 1e-7
 #: Arcs shorter than this (s) are removed from the structure.
 MIN_ARC = 1e-7
 #: Largest tf step of the continuation, relative to a quarter period at KJ_max.
@@ -365,28 +362,6 @@ def check_pontryagin_fg(params: Mapping[str, float], structure: StiffnessStructu
     return StiffnessCheck(not problems, message, worst1, worst2, spread, violation)
 
 
-def _wrong_sign_zeros(func, times, k, direction, n_points) -> list[float]:
-    """Zeros of ``func`` bounding runs where ``direction * func < 0`` inside arc ``k``."""
-    a, b = times[k], times[k + 1]
-    m = max(32, int(n_points * (b - a) / (times[-1] - times[0])))
-    t = a + (b - a) * np.arange(m + 1) / m
-    t[0], t[-1] = a + 1e-9 * (b - a), b - 1e-9 * (b - a)
-    values = direction * func(t)
-    wrong = values < -SIGN_TOLERANCE * max(np.max(np.abs(values)), 1e-300)
-    if not np.any(wrong):
-        return []
-    zeros = []
-    changes = np.nonzero(np.diff(np.signbit(values)))[0]
-    runs = np.nonzero(np.diff(np.concatenate([[0], wrong.astype(np.int8), [0]])))[0]
-    for first, stop in zip(runs[::2], runs[1::2]):
-        before = changes[changes < first]
-        after = changes[changes >= stop - 1]
-        for i in ([before[-1]] if before.size else []) + ([after[0]] if after.size else []):
-            zeros.append(brentq(lambda s: float(func(np.array([s]))[0]), t[i], t[i + 1],
-                                xtol=1e-14))
-    return zeros
-
-
 def missing_switches(params, structure, result, n_points: int = 4001
                      ) -> tuple[list[float], list[float]]:
     """Zeros of ``sigma1`` and of ``sigma2`` that the structure lacks."""
@@ -398,8 +373,8 @@ def missing_switches(params, structure, result, n_points: int = 4001
 
     z1, z2 = [], []
     for k in range(structure.n_arcs):
-        z1 += _wrong_sign_zeros(s1, result.times, k, structure.signs[k], n_points)
-        z2 += _wrong_sign_zeros(s2, result.times, k, 2 * structure.stiff[k] - 1, n_points)
+        z1 += wrong_sign_zeros(s1, result.times, k, structure.signs[k], n_points)
+        z2 += wrong_sign_zeros(s2, result.times, k, 2 * structure.stiff[k] - 1, n_points)
     return sorted(z1), sorted(z2)
 
 

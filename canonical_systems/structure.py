@@ -67,35 +67,48 @@ def shooting_method(model: LinearModel, times: npt.ArrayLike, tol: float = 1e-9
                                newton=sh.NewtonOptions(tol=tol, max_iterations=60))
 
 
+def wrong_sign_zeros(func, times: npt.NDArray[np.float64], k: int, direction: float,
+                     n_points: int = 4001) -> list[float]:
+    """Zeros of ``func`` bounding the runs where ``direction * func`` is clearly
+    negative inside arc ``k`` (``[times[k], times[k + 1]]``).
+
+    ``func`` maps an array of times to an array of values.  Samples are
+    taken strictly inside the arc; a run of samples below ``-SIGN_TOLERANCE``
+    times the arc's largest value is bounded by the nearest sign changes,
+    refined by Brent's method, except where it reaches an end of the arc.
+    """
+    a, b = times[k], times[k + 1]
+    m = max(32, int(n_points * (b - a) / (times[-1] - times[0])))
+    t = a + (b - a) * np.arange(m + 1) / m
+    t[0], t[-1] = a + 1e-9 * (b - a), b - 1e-9 * (b - a)
+    values = direction * func(t)
+    wrong = values < -SIGN_TOLERANCE * max(np.max(np.abs(values)), 1e-300)
+    if not np.any(wrong):
+        return []
+    zeros = []
+    changes = np.nonzero(np.diff(np.signbit(values)))[0]
+    runs = np.nonzero(np.diff(np.concatenate([[0], wrong.astype(np.int8), [0]])))[0]
+    for first, stop in zip(runs[::2], runs[1::2]):
+        before = changes[changes < first]
+        after = changes[changes >= stop - 1]
+        for i in ([before[-1]] if before.size else []) + ([after[0]] if after.size else []):
+            zeros.append(brentq(lambda s: float(func(np.array([s]))[0]), t[i], t[i + 1],
+                                xtol=1e-14))
+    return zeros
+
+
 def missing_switches(model: LinearModel, structure: BangBangStructure,
                      result: sh.SolveResult, n_points: int = 4001) -> list[float]:
     """Zeros of the switching function strictly inside arcs where it has the
     wrong sign: the switches the structure lacks."""
     n = model.n_states
-    times = result.times
+
+    def sigma(t: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        return model.b @ result.sol(t)[n:]
+
     zeros: list[float] = []
-
-    def sigma(t: float) -> float:
-        return float(model.b @ result.sol(t)[n:])
-
     for k in range(structure.n_arcs):
-        a, b = times[k], times[k + 1]
-        m = max(16, int(n_points * (b - a) / (times[-1] - times[0])))
-        t = a + (b - a) * (np.arange(m + 1) / m)
-        t[0], t[-1] = a + 1e-9 * (b - a), b - 1e-9 * (b - a)
-        values = structure.signs[k] * (model.b @ result.sol(t)[n:])
-        wrong = values < -SIGN_TOLERANCE * max(np.max(np.abs(values)), 1e-300)
-        if not np.any(wrong):
-            continue
-        # Each maximal run of clearly wrong samples is bounded by the nearest
-        # sign changes of sigma, except where it reaches the end of the arc.
-        changes = np.nonzero(np.diff(np.signbit(values)))[0]
-        runs = np.nonzero(np.diff(np.concatenate([[0], wrong.astype(np.int8), [0]])))[0]
-        for first, stop in zip(runs[::2], runs[1::2]):
-            before = changes[changes < first]
-            after = changes[changes >= stop - 1]
-            for i in ([before[-1]] if before.size else []) + ([after[0]] if after.size else []):
-                zeros.append(brentq(sigma, t[i], t[i + 1], xtol=1e-14))
+        zeros += wrong_sign_zeros(sigma, result.times, k, structure.signs[k], n_points)
     return sorted(zeros)
 
 
