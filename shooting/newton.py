@@ -166,7 +166,8 @@ def newton_solve(system: ResidualSystem, z0: npt.NDArray[np.float64], options: N
         ``step_limit(z, dz)`` returns the largest damping factor that keeps
         the iterate admissible (e.g. switching times in order).
     verbose : int
-        1 prints one line per iteration.
+        1 prints one line per iteration; 2 also every damped trial step and
+        every Jacobian refresh or Broyden update.
 
     Returns
     -------
@@ -212,6 +213,10 @@ def newton_solve(system: ResidualSystem, z0: npt.NDArray[np.float64], options: N
                 theta = _scaled_norm(dz_bar, z) / dz_norm if dz_norm > 0 else 0.0
                 accepted = (theta <= 1.0 - lam / 4.0
                             or np.max(np.abs(F_trial)) <= options.tol)
+            if verbose >= 2:
+                print(f"    trial: damping = {lam:.3g}  theta = {theta:.3g}  "
+                      f"{'accepted' if accepted else 'rejected'}"
+                      + ("" if code == OK else f" ({DESCRIPTIONS[code]})"))
             if accepted:
                 break
             if lam / 2.0 >= options.min_damping:
@@ -219,6 +224,8 @@ def newton_solve(system: ResidualSystem, z0: npt.NDArray[np.float64], options: N
                 continue
             if fac.updated:
                 # Broyden matrix no longer good enough: recompute and retry.
+                if verbose >= 2:
+                    print("    Broyden matrix failed the damping test: new Jacobian")
                 linearized = _linearize(system, z, options, outcome)
                 if linearized is None:
                     return outcome
@@ -245,7 +252,12 @@ def newton_solve(system: ResidualSystem, z0: npt.NDArray[np.float64], options: N
             outcome.message = (f"converged in {outcome.iterations} iterations, "
                                f"|F| = {outcome.residual_norm:.2e}")
             return outcome
-        if not (options.broyden and lam == 1.0 and theta < 0.5 and fac.broyden_update(s, y)):
+        if options.broyden and lam == 1.0 and theta < 0.5 and fac.broyden_update(s, y):
+            if verbose >= 2:
+                print("    Broyden rank-1 update")
+        else:
+            if verbose >= 2:
+                print("    new Jacobian")
             linearized = _linearize(system, z, options, outcome)
             if linearized is None:
                 return outcome
