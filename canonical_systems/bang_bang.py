@@ -19,6 +19,7 @@ import numpy.typing as npt
 
 import shooting as sh
 from shooting.linear_arcs import expm_balanced as expm
+from shooting.linear_arcs import matrix_powers
 
 from .bang_bang_kernels import canonical_boundary, canonical_interior, canonical_rhs
 from .linear_models import LinearModel
@@ -136,23 +137,22 @@ def exact_node_values(model: LinearModel, umax: float, times: npt.NDArray[np.flo
     n = model.n_states
     times = np.asarray(times, dtype=float)
     states, adjoints = [], []
-    x = np.zeros(n)
+    x = np.append(np.zeros(n), 1.0)
     for k, m in enumerate(segments_per_arc):
         step = _propagator(model, umax, structure.signs[k], (times[k + 1] - times[k]) / m)
-        for _ in range(m):
-            states.append(x)
-            x = (step @ np.append(x, 1.0))[:n]
+        reached = matrix_powers(step, m) @ x          # (m + 1, n + 1): nodes, then arc end
+        states.append(reached[:-1, :n])
+        x = reached[-1]
     lam = np.zeros(n)
     lam[-1] = 1.0
     for k in reversed(range(len(segments_per_arc))):
         m = segments_per_arc[k]
         back = expm(model.A.T * ((times[k + 1] - times[k]) / m))
-        arc = []
-        for _ in range(m):
-            lam = back @ lam
-            arc.append(lam)
-        adjoints = arc[::-1] + adjoints
-    return np.hstack([np.array(states), np.array(adjoints)])
+        # The node j of arc k lies m - j backward steps before the arc's end.
+        reached = matrix_powers(back, m) @ lam        # (m + 1, n): 0 .. m steps back
+        adjoints.insert(0, reached[:0:-1])
+        lam = reached[-1]
+    return np.hstack([np.concatenate(states), np.concatenate(adjoints)])
 
 
 @dataclass(frozen=True)

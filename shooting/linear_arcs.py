@@ -54,6 +54,16 @@ def expm_balanced(M: npt.NDArray[np.float64],
     return out * (d[:, None] / d[None, :])
 
 
+def matrix_powers(E: npt.NDArray[np.float64], count: int) -> npt.NDArray[np.float64]:
+    """``[I, E, E^2, ..., E^count]``, shape (count + 1, m, m): the states after
+    0 .. count equal steps of an exactly propagated affine arc."""
+    powers = np.empty((count + 1,) + E.shape)
+    powers[0] = np.eye(E.shape[0])
+    for i in range(count):
+        powers[i + 1] = E @ powers[i]
+    return powers
+
+
 class AffineArcPropagator:
     """Segment end values and sensitivities of an MPBVP with affine arcs."""
 
@@ -221,12 +231,9 @@ class AffineArcPropagator:
             E = expm_balanced(aug, scale)
             # Exact values at all q + 1 substep points of all m segments at once:
             # [y; 1] after i substeps is E^i [y0; 1].
-            powers = np.empty((q + 1, n + 1, n + 1))
-            powers[0] = np.eye(n + 1)
-            for i in range(q):
-                powers[i + 1] = E @ powers[i]
             augmented = np.hstack([nodes[first:first + m], np.ones((m, 1))])
-            y = np.einsum("mj,qkj->mqk", augmented, powers)[:, :, :n]   # (m, q + 1, n)
+            y = (augmented @ matrix_powers(E, q)[:, :n, :].transpose(0, 2, 1))  # (q + 1, m, n)
+            y = y.transpose(1, 0, 2)                                             # (m, q + 1, n)
             f = y @ A.T + c
             d = h * f
             s2 = h * h * (f @ A.T)
