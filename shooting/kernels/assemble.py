@@ -22,6 +22,7 @@ from .._jit import njit, types
 from ..signatures import BOUNDARY_TYPE, INTERIOR_TYPE, RHS_TYPE
 from .codes import NONFINITE, NONPOSITIVE_ARC, OK, USER_ERROR
 from .integrate import dense_coefficients, integrate_on_grid, rk_step, select_grid
+from .linalg import matmul
 
 _SQRT_EPS = 1.4901161193847656e-08
 
@@ -333,7 +334,7 @@ def _assemble_rows(bc, interior, z, n, n_p, p_col, seg_arc, time_col, times, poi
         nnz = scatter(J, row0, local_columns, rows, cols, vals, nnz)
         # Dependence through the propagated argument: chain with S.
         G = J[:, n_arcs + 1 + prop_slot * n:n_arcs + 1 + (prop_slot + 1) * n].copy()
-        chained = G @ S[prop_seg]
+        chained = matmul(G, S[prop_seg])
         segment_columns(prop_seg, n, n_p, p_col, seg_arc, time_col, columns)
         nnz = scatter(chained, row0, columns, rows, cols, vals, nnz)
     return OK, nnz

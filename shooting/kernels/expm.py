@@ -10,6 +10,7 @@ matrices; this kernel costs microseconds.
 import numpy as np
 
 from .._jit import njit, types
+from .linalg import matmul
 
 _TAYLOR_DEGREE = 18
 
@@ -32,7 +33,7 @@ def expm_small(M, out):
     # Horner: exp(X) ~ I + X (I + X/2 (I + X/3 (...))).
     P = np.eye(m)
     for k in range(_TAYLOR_DEGREE, 0, -1):
-        P = np.eye(m) + (X @ P) / k
+        P = np.eye(m) + matmul(X, P) / k
     for _ in range(squarings):
-        P = P @ P
+        P = matmul(P, P)
     out[:, :] = P
