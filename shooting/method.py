@@ -15,8 +15,19 @@ import numpy as np
 from .tableaus import TABLEAUS, ButcherTableau
 
 
+class _Tableau:
+    """The Butcher tableau named by a Runge-Kutta option object's ``tableau``."""
+
+    tableau: str
+
+    @property
+    def butcher(self) -> ButcherTableau:
+        """The Butcher tableau."""
+        return TABLEAUS[self.tableau]
+
+
 @dataclass(frozen=True)
-class FixedStepRK:
+class FixedStepRK(_Tableau):
     """Explicit Runge–Kutta with a fixed number of equal steps per segment.
 
     Attributes
@@ -35,14 +46,9 @@ class FixedStepRK:
         if not isinstance(self.steps, (int, np.integer)) or self.steps < 1:
             raise ValueError(f"steps must be a positive integer, got {self.steps!r}")
 
-    @property
-    def butcher(self) -> ButcherTableau:
-        """The Butcher tableau."""
-        return TABLEAUS[self.tableau]
-
 
 @dataclass(frozen=True)
-class AdaptiveRK:
+class AdaptiveRK(_Tableau):
     """Embedded Runge–Kutta pair choosing its own steps on every segment.
 
     The step sequence is chosen whenever the Jacobian is recomputed and then
@@ -75,11 +81,6 @@ class AdaptiveRK:
                 raise ValueError(f"{name} must be positive and finite, got {value!r}")
         if not isinstance(self.max_steps, (int, np.integer)) or self.max_steps < 1:
             raise ValueError(f"max_steps must be a positive integer, got {self.max_steps!r}")
-
-    @property
-    def butcher(self) -> ButcherTableau:
-        """The Butcher tableau."""
-        return TABLEAUS[self.tableau]
 
 
 @dataclass(frozen=True)
@@ -116,16 +117,6 @@ class ExactLinear:
             value = getattr(self, name)
             if not (np.isfinite(value) and value > 0):
                 raise ValueError(f"{name} must be positive and finite, got {value!r}")
-
-    @property
-    def butcher(self) -> ButcherTableau:
-        """Tableau used for the (unused) Runge-Kutta workspace."""
-        return TABLEAUS["dopri5"]
-
-    @property
-    def tableau(self) -> str:
-        """Name reported for this integrator."""
-        return "exact-linear"
 
 
 Integrator = Union[FixedStepRK, AdaptiveRK, ExactLinear]

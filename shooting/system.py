@@ -28,7 +28,7 @@ class ShootingSystem:
     ----------
     problem : MPBVP
     layout : Layout
-    integrator : FixedStepRK or AdaptiveRK
+    integrator : FixedStepRK, AdaptiveRK or ExactLinear
     """
 
     def __init__(self, problem: MPBVP, layout: Layout, integrator: Integrator) -> None:
@@ -38,19 +38,22 @@ class ShootingSystem:
         self._boundary = first_class(problem.boundary, BOUNDARY_SIGNATURE)
         self._interior = first_class(problem.interior, INTERIOR_SIGNATURE)
         self.integrator = integrator
+        #: Problem constants passed to the kernels; continuation changes them in place.
+        self.constants = problem.constants.copy()
+        self.counter = np.zeros(1, dtype=np.int64)
+        self._nnz = layout.nnz_bound()
+        self.exact = None
+        if isinstance(integrator, ExactLinear):
+            # No Runge-Kutta tableau or step grid: every evaluation goes
+            # through the exact propagator.
+            self.exact = AffineArcPropagator(problem, layout, self.constants, self.counter)
+            return
         tab = integrator.butcher
         self._tableau = (np.ascontiguousarray(tab.A), tab.b, tab.c, bool(tab.fsal))
         self._error = tab.error
         self._error_order = int(tab.error_order)
         self._dense = np.ascontiguousarray(tab.dense)
-        #: Problem constants passed to the kernels; continuation changes them in place.
-        self.constants = problem.constants.copy()
-        self.counter = np.zeros(1, dtype=np.int64)
-        self.grid, self.grid_offsets = self._uniform_grid(
-            getattr(integrator, "steps", 1))
-        self._nnz = layout.nnz_bound()
-        self.exact = (AffineArcPropagator(problem, layout, self.constants, self.counter)
-                      if isinstance(integrator, ExactLinear) else None)
+        self.grid, self.grid_offsets = self._uniform_grid(getattr(integrator, "steps", 1))
 
     @property
     def adaptive(self) -> bool:
@@ -120,15 +123,12 @@ class ShootingSystem:
     def refresh_grid(self, z: npt.NDArray[np.float64]) -> int:
         """Choose new adaptive step sequences from the node values in ``z``.
 
-        Does nothing for a fixed-step integrator (or exact propagation, whose
-        dense-output grid is chosen by :meth:`dense_solution`).  Returns a
-        kernel code; on failure the previous grid is kept.
+        Does nothing for a fixed-step integrator or exact propagation.
+        Returns a kernel code; on failure the previous grid is kept.
         """
         if not self.adaptive:
             return OK
-        return self._select_grid(z, self.integrator)
-
-    def _select_grid(self, z: npt.NDArray[np.float64], options: AdaptiveRK) -> int:
+        options = self.integrator
         lay = self.layout
         tab = self._tableau
         grid = np.empty(options.max_steps + lay.n_segments)
