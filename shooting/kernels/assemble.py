@@ -22,7 +22,6 @@ from .._jit import njit, types
 from ..signatures import BOUNDARY_TYPE, INTERIOR_TYPE, RHS_TYPE
 from .codes import NONFINITE, NONPOSITIVE_ARC, OK, USER_ERROR
 from .integrate import dense_coefficients, integrate_on_grid, rk_step, select_grid
-from .linalg import matmul
 
 _SQRT_EPS = 1.4901161193847656e-08
 
@@ -69,56 +68,49 @@ def propagate_segment(rhs, seg, z, times, n, seg_arc, grid, grid_offsets, p, con
                       A, b, nodes, fsal, K, ytmp, y0, y_end, S, with_sens, counter):
     """End value of segment ``seg`` and, with ``with_sens``, its sensitivities.
 
-    ``S`` (n, n + 2 + n_p) receives d y_end / d [node value, t_left, t_right, p].
+    ``S`` (n, n + 2 + n_p) receives d y_end / d [node value, t_left, t_right, p],
+    each column a forward difference on the same grid.  Column ``-1`` is the
+    nominal trajectory.  One call site of :func:`integrate_on_grid` for all
+    of them keeps the compiled code (and its compile time) small.
     """
     arc = seg_arc[seg]
-    t_a = times[arc]
-    length = times[arc + 1] - t_a
     g = grid[grid_offsets[seg]:grid_offsets[seg + 1]]
     node = z[seg * n:(seg + 1) * n]
-    code = integrate_on_grid(rhs, arc, t_a, length, node, p, consts, g, A, b, nodes, fsal,
-                             K, ytmp, y_end, counter)
-    if code != OK or not with_sens:
-        return code
     n_p = p.size
+    pp = p.copy()
     pert = np.empty(n)
-    # Node value columns.
-    for col in range(n):
+    last = n + 2 + n_p if with_sens else 0
+    for col in range(-1, last):
         for j in range(n):
             y0[j] = node[j]
-        delta = _perturbation(node[col])
-        y0[col] += delta
-        code = integrate_on_grid(rhs, arc, t_a, length, y0, p, consts, g, A, b, nodes, fsal,
-                                 K, ytmp, pert, counter)
+        t_a = times[arc]
+        length = times[arc + 1] - t_a
+        delta = 0.0
+        if col >= 0 and col < n:
+            delta = _perturbation(node[col])
+            y0[col] += delta
+        elif col == n:
+            # Moving the left end shifts the start and shortens the arc.
+            delta = _perturbation(times[arc])
+            t_a += delta
+            length -= delta
+        elif col == n + 1:
+            # Moving the right end only lengthens the arc.
+            delta = _perturbation(times[arc + 1])
+            length += delta
+        elif col > n + 1:
+            delta = _perturbation(p[col - n - 2])
+            pp[col - n - 2] = p[col - n - 2] + delta
+        out = y_end if col < 0 else pert
+        code = integrate_on_grid(rhs, arc, t_a, length, y0, pp, consts, g, A, b, nodes, fsal,
+                                 K, ytmp, out, counter)
+        if col > n + 1:
+            pp[col - n - 2] = p[col - n - 2]
         if code != OK:
             return code
-        for j in range(n):
-            S[j, col] = (pert[j] - y_end[j]) / delta
-    # Left and right arc-boundary times.
-    for side in range(2):
-        delta = _perturbation(times[arc + side])
-        # Moving the left end shifts the start and shortens the arc; moving
-        # the right end only lengthens it.
-        ta = t_a + delta if side == 0 else t_a
-        ln = length - delta if side == 0 else length + delta
-        code = integrate_on_grid(rhs, arc, ta, ln, node, p, consts, g, A, b, nodes, fsal,
-                                 K, ytmp, pert, counter)
-        if code != OK:
-            return code
-        for j in range(n):
-            S[j, n + side] = (pert[j] - y_end[j]) / delta
-    # Parameters.
-    pp = p.copy()
-    for col in range(n_p):
-        delta = _perturbation(p[col])
-        pp[col] = p[col] + delta
-        code = integrate_on_grid(rhs, arc, t_a, length, node, pp, consts, g, A, b, nodes, fsal,
-                                 K, ytmp, pert, counter)
-        pp[col] = p[col]
-        if code != OK:
-            return code
-        for j in range(n):
-            S[j, n + 2 + col] = (pert[j] - y_end[j]) / delta
+        if col >= 0:
+            for j in range(n):
+                S[j, col] = (pert[j] - y_end[j]) / delta
     return OK
 
 
@@ -241,25 +233,18 @@ def _local_jacobian(bc, interior, k, times, args, p, consts, out, J):
 
 
 @njit(cache=True)
-def _assemble(rhs, bc, interior, z, n, n_p, p_col, seg_arc, time_col, fixed_times,
-              grid, grid_offsets, point_row, point_size, consts, A, b, nodes, fsal,
-              F, with_jac, rows, cols, vals, counter):
-    """Body of :func:`evaluate`: integrate every segment, then assemble.
-    Returns (code, nnz)."""
-    n_seg = seg_arc.size
-    n_arcs = time_col.size - 1
-    m = n + 2 + n_p
-    times = np.empty(n_arcs + 1)
-    y_end = np.empty((n_seg, n))
-    S = np.empty((n_seg, n, m)) if with_jac else np.empty((n_seg, n, 0))
-    code = _propagate_all(rhs, z, n, n_p, p_col, seg_arc, time_col, fixed_times, grid,
-                          grid_offsets, consts, A, b, nodes, fsal, times, y_end, S,
-                          with_jac, counter)
-    if code != OK:
-        return code, 0
-    return _assemble_rows(bc, interior, z, n, n_p, p_col, seg_arc, time_col, times,
-                          point_row, point_size, consts, y_end, S, F, with_jac,
-                          rows, cols, vals)
+def chain_rule(J, first, S):
+    """``J[:, first:first + n] @ S`` for ``S`` (n, m): the point residual's
+    dependence on a propagated argument, chained with its sensitivities.
+    A loop (not ``@`` on a slice copy) keeps the compile time down."""
+    out = np.zeros((J.shape[0], S.shape[1]))
+    for i in range(J.shape[0]):
+        for k in range(S.shape[0]):
+            x = J[i, first + k]
+            if x != 0.0:
+                for j in range(S.shape[1]):
+                    out[i, j] += x * S[k, j]
+    return out
 
 
 @njit(cache=True)
@@ -276,8 +261,6 @@ def _assemble_rows(bc, interior, z, n, n_p, p_col, seg_arc, time_col, times, poi
     p = z[p_col:p_col + n_p].copy()
     nnz = 0
     columns = np.empty(m, dtype=np.int64)
-    minus_identity = -np.eye(n)
-    next_columns = np.empty(n, dtype=np.int64)
     # Continuity inside arcs: rows seg * n .. (seg + 1) * n for every segment
     # that is followed by another segment of the same arc.
     row = 0
@@ -289,9 +272,11 @@ def _assemble_rows(bc, interior, z, n, n_p, p_col, seg_arc, time_col, times, poi
         if with_jac:
             segment_columns(seg, n, n_p, p_col, seg_arc, time_col, columns)
             nnz = scatter(S[seg], row, columns, rows, cols, vals, nnz)
-            for j in range(n):
-                next_columns[j] = (seg + 1) * n + j
-            nnz = scatter(minus_identity, row, next_columns, rows, cols, vals, nnz)
+            for j in range(n):                      # d/d(next node) = -I
+                rows[nnz] = row + j
+                cols[nnz] = (seg + 1) * n + j
+                vals[nnz] = -1.0
+                nnz += 1
         row += n
     # Boundary (point 0) and interior points 1 .. n_arcs - 1.
     args = np.empty((2, n))
@@ -333,8 +318,7 @@ def _assemble_rows(bc, interior, z, n, n_p, p_col, seg_arc, time_col, times, poi
             local_columns[n_arcs + 1 + 2 * n + j] = p_col + j
         nnz = scatter(J, row0, local_columns, rows, cols, vals, nnz)
         # Dependence through the propagated argument: chain with S.
-        G = J[:, n_arcs + 1 + prop_slot * n:n_arcs + 1 + (prop_slot + 1) * n].copy()
-        chained = matmul(G, S[prop_seg])
+        chained = chain_rule(J, n_arcs + 1 + prop_slot * n, S[prop_seg])
         segment_columns(prop_seg, n, n_p, p_col, seg_arc, time_col, columns)
         nnz = scatter(chained, row0, columns, rows, cols, vals, nnz)
     return OK, nnz
@@ -355,9 +339,20 @@ def evaluate(rhs, bc, interior, z, n, n_p, p_col, seg_arc, time_col, fixed_times
     Returns ``(code, nnz)``; ``counter[0]`` is incremented by the number of
     right-hand-side evaluations.
     """
-    return _assemble(rhs, bc, interior, z, n, n_p, p_col, seg_arc, time_col, fixed_times,
-                     grid, grid_offsets, point_row, point_size, consts, A, b, nodes, fsal,
-                     F, with_jac, rows, cols, vals, counter)
+    n_seg = seg_arc.size
+    n_arcs = time_col.size - 1
+    m = n + 2 + n_p
+    times = np.empty(n_arcs + 1)
+    y_end = np.empty((n_seg, n))
+    S = np.empty((n_seg, n, m)) if with_jac else np.empty((n_seg, n, 0))
+    code = _propagate_all(rhs, z, n, n_p, p_col, seg_arc, time_col, fixed_times, grid,
+                          grid_offsets, consts, A, b, nodes, fsal, times, y_end, S,
+                          with_jac, counter)
+    if code != OK:
+        return code, 0
+    return _assemble_rows(bc, interior, z, n, n_p, p_col, seg_arc, time_col, times,
+                          point_row, point_size, consts, y_end, S, F, with_jac,
+                          rows, cols, vals)
 
 
 @njit(types.int64(RHS_TYPE, _vf, _i8, _i8, _i8, _vi, _vi, _vf, _vf, _vf, _vf, _mf, _vf, _vf,
@@ -421,9 +416,13 @@ def record_dense(rhs, z, n, n_p, p_col, seg_arc, time_col, fixed_times, grid, gr
                 return code
             t_start[step] = t_a + grid[g] * length
             t_step[step] = h * length
-            y_start[step] = y
+            # Element loops, not slice assignments: numba's broadcasting
+            # setitem costs seconds of compile time (its error paths format strings).
+            for j in range(n):
+                y_start[step, j] = y[j]
             dense_coefficients(K, P, h, Q[step])
-            y[:] = ynew
+            for j in range(n):
+                y[j] = ynew[j]
             step += 1
     return OK
 
