@@ -411,7 +411,7 @@ def record_dense(rhs, z, n, n_p, p_col, seg_arc, time_col, fixed_times, grid, gr
         for g in range(grid_offsets[seg], grid_offsets[seg + 1] - 1):
             h = grid[g + 1] - grid[g]
             code = rk_step(rhs, arc, t_a, length, grid[g], h, y, p, consts, A, b, nodes, K,
-                           False, ytmp, ynew, counter)
+                           fsal and g > grid_offsets[seg], ytmp, ynew, counter)
             if code != OK:
                 return code
             t_start[step] = t_a + grid[g] * length
@@ -423,6 +423,9 @@ def record_dense(rhs, z, n, n_p, p_col, seg_arc, time_col, fixed_times, grid, gr
             dense_coefficients(K, P, h, Q[step])
             for j in range(n):
                 y[j] = ynew[j]
+            if fsal:                    # reuse the last stage as the next first one
+                for j in range(n):
+                    K[0, j] = K[b.size - 1, j]
             step += 1
     return OK
 

@@ -29,11 +29,24 @@ def expm_small(M, out):
     if norm > 0.5:
         squarings = int(np.ceil(np.log2(norm / 0.5)))
     scale = 0.5 ** squarings
-    X = M * scale
+    # Element loops only: numba's array expressions (M * scale, np.eye + ...,
+    # out[:, :] = P) cost seconds of compile time for this small kernel.
+    X = np.empty((m, m))
+    for i in range(m):
+        for j in range(m):
+            X[i, j] = M[i, j] * scale
     # Horner: exp(X) ~ I + X (I + X/2 (I + X/3 (...))).
-    P = np.eye(m)
+    P = np.zeros((m, m))
+    for i in range(m):
+        P[i, i] = 1.0
     for k in range(_TAYLOR_DEGREE, 0, -1):
-        P = np.eye(m) + matmul(X, P) / k
+        XP = matmul(X, P)
+        for i in range(m):
+            for j in range(m):
+                P[i, j] = XP[i, j] / k
+            P[i, i] += 1.0
     for _ in range(squarings):
         P = matmul(P, P)
-    out[:, :] = P
+    for i in range(m):
+        for j in range(m):
+            out[i, j] = P[i, j]

@@ -88,13 +88,14 @@ def integrate_on_grid(rhs, arc, t_a, length, y0, p, consts, grid, A, b, nodes, f
     stages = b.size
     for j in range(n):
         y[j] = y0[j]
-    first_ready = False
     for step in range(grid.size - 1):
         s = grid[step]
         # ytmp doubles as the result buffer: rk_step has finished with its
-        # stage workspace before it writes the new value.
+        # stage workspace before it writes the new value.  The FSAL flag is
+        # an expression, not a variable initialised to False: a literal
+        # argument makes numba compile rk_step a second time.
         code = rk_step(rhs, arc, t_a, length, s, grid[step + 1] - s, y, p, consts,
-                       A, b, nodes, K, first_ready, ytmp, ytmp, counter)
+                       A, b, nodes, K, fsal and step > 0, ytmp, ytmp, counter)
         if code != OK:
             return code
         for j in range(n):
@@ -102,7 +103,6 @@ def integrate_on_grid(rhs, arc, t_a, length, y0, p, consts, grid, A, b, nodes, f
         if fsal:
             for j in range(n):
                 K[0, j] = K[stages - 1, j]
-            first_ready = True
     return OK
 
 
@@ -136,7 +136,8 @@ def select_grid(rhs, arc, t_a, length, y0, p, consts, s0, s1, A, b, nodes, fsal,
     h = span / 8.0
     s = s0
     exponent = 1.0 / (error_order + 1.0)
-    first_ready = False
+    # Not initialised with the literal False: see integrate_on_grid.
+    first_ready = count < 0
     while s1 - s > 1e-14 * span:
         if h < 1e-13 * span:
             return STEP_UNDERFLOW, count
