@@ -16,10 +16,11 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
-from scipy.linalg import matrix_balance
 
 from .kernels.codes import NONFINITE, NONPOSITIVE_ARC, OK, USER_ERROR
-from .kernels.expm import expm_small
+from .kernels.expm import balancing_scale, expm_small
+from .kernels.dense import exact_dense_arc
+from .kernels.linalg import matrix_powers as powers_kernel
 from .layout import Layout
 from .problem import MPBVP
 from .solution import DenseSolution
@@ -32,7 +33,8 @@ def balancing(M: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
     columns of similar norm).  Shooting matrices mix entries of 1 and 1e6; the
     exponential of the balanced matrix needs far fewer squarings and is
     accurate to rounding (checked in the tests against 50-digit arithmetic)."""
-    _, (scale, _) = matrix_balance(M, permute=False, separate=True)
+    scale = np.empty(M.shape[0])
+    balancing_scale(np.ascontiguousarray(M, dtype=np.float64), scale)
     return scale
 
 
@@ -58,10 +60,15 @@ def matrix_powers(E: npt.NDArray[np.float64], count: int) -> npt.NDArray[np.floa
     """``[I, E, E^2, ..., E^count]``, shape (count + 1, m, m): the states after
     0 .. count equal steps of an exactly propagated affine arc."""
     powers = np.empty((count + 1,) + E.shape)
-    powers[0] = np.eye(E.shape[0])
-    for i in range(count):
-        powers[i + 1] = E @ powers[i]
+    powers_kernel(np.ascontiguousarray(E, dtype=np.float64), powers)
     return powers
+
+
+def _close(a: npt.NDArray[np.float64], b: npt.NDArray[np.float64], rtol: float,
+           atol: float) -> bool:
+    """``np.allclose(a, b, rtol, atol)`` for finite vectors, without its overhead
+    (it runs for every arc of every solve)."""
+    return bool(np.all(np.abs(a - b) <= atol + rtol * np.abs(b)))
 
 
 class AffineArcPropagator:
@@ -137,13 +144,13 @@ class AffineArcPropagator:
             expected = A @ y + c
             atol = tol * max(1.0, np.abs(expected).max())
             f_start = self._f(arc, times[arc], y, p)
-            if f_start is None or not np.allclose(f_start, expected, rtol=tol, atol=atol):
+            if f_start is None or not _close(f_start, expected, tol, atol):
                 return f"the rhs of arc {arc} is not affine in y: ExactLinear needs y' = A y + c"
             f_end = self._f(arc, times[arc + 1], y, p)
             c_end = self._f(arc, times[arc + 1], zero, p)
             if (f_end is None or c_end is None
-                    or not np.allclose(f_end, expected, rtol=tol, atol=atol)
-                    or not np.allclose(c_end, c, rtol=tol, atol=atol)):
+                    or not _close(f_end, expected, tol, atol)
+                    or not _close(c_end, c, tol, atol)):
                 return f"the rhs of arc {arc} depends on time: ExactLinear needs autonomous arcs"
         return None
 
@@ -214,7 +221,7 @@ class AffineArcPropagator:
             return NONPOSITIVE_ARC, None
         p = lay.parameters(z).copy()
         nodes = lay.node_values(z)
-        starts, steps, values, coefficients = [], [], [], []
+        plan = []                      # (arc, first segment, m, A, c, E, q, h_seg) per arc
         first = 0
         for arc, m in enumerate(lay.segments_per_arc):
             matrices = self.arc_matrices(arc, times[arc], p)
@@ -224,35 +231,20 @@ class AffineArcPropagator:
             h_seg = (times[arc + 1] - times[arc]) / m
             rho = float(np.max(np.abs(np.linalg.eigvals(A)))) if n else 0.0
             q = max(1, int(np.ceil(rho * h_seg / dense_step)))
-            h = h_seg / q
             aug = np.zeros((n + 1, n + 1))
-            aug[:n, :n] = A * h
-            aug[:n, n] = c * h
-            E = expm_balanced(aug, scale)
-            # Exact values at all q + 1 substep points of all m segments at once:
-            # [y; 1] after i substeps is E^i [y0; 1].
-            augmented = np.hstack([nodes[first:first + m], np.ones((m, 1))])
-            y = (augmented @ matrix_powers(E, q)[:, :n, :].transpose(0, 2, 1))  # (q + 1, m, n)
-            y = y.transpose(1, 0, 2)                                             # (m, q + 1, n)
-            f = y @ A.T + c
-            d = h * f
-            s2 = h * h * (f @ A.T)
-            y0, y1 = y[:, :-1], y[:, 1:]
-            d0, d1, s0, s1 = d[:, :-1], d[:, 1:], s2[:, :-1], s2[:, 1:]
-            r0 = y1 - y0 - d0 - 0.5 * s0
-            r1 = d1 - d0 - s0
-            r2 = s1 - s0
-            Q = np.stack([d0, 0.5 * s0, 10 * r0 - 4 * r1 + 0.5 * r2, -15 * r0 + 7 * r1 - r2,
-                          6 * r0 - 3 * r1 + 0.5 * r2], axis=-1)          # (m, q, n, 5)
-            start = times[arc] + h_seg * np.arange(m)
-            # Order the substeps by time: segment-major, substep-minor.
-            values.append(y0.reshape(m * q, n))
-            coefficients.append(Q.reshape(m * q, n, 5))
-            starts.append((start[:, None] + h * np.arange(q)).ravel())
-            steps.append(np.full(m * q, h))
+            aug[:n, :n] = A * (h_seg / q)
+            aug[:n, n] = c * (h_seg / q)
+            plan.append((arc, first, m, A, c, expm_balanced(aug, scale), q, h_seg))
             first += m
-        y_start = np.concatenate(values)
-        if not np.all(np.isfinite(y_start)):
-            return NONFINITE, None
-        return OK, DenseSolution(np.concatenate(starts), np.concatenate(steps), y_start,
-                                 np.concatenate(coefficients), times)
+        n_steps = sum(m * q for _, _, m, _, _, _, q, _ in plan)
+        t_start, t_step = np.empty(n_steps), np.empty(n_steps)
+        y_start, Q = np.empty((n_steps, n)), np.empty((n_steps, n, 5))
+        row = 0
+        for arc, first, m, A, c, E, q, h_seg in plan:
+            code = exact_dense_arc(np.ascontiguousarray(nodes[first:first + m]), E,
+                                   np.ascontiguousarray(A), c, q, float(times[arc]), h_seg,
+                                   t_start, t_step, y_start, Q, row)
+            if code != OK:
+                return int(code), None
+            row += m * q
+        return OK, DenseSolution(t_start, t_step, y_start, Q, times)

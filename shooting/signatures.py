@@ -29,6 +29,7 @@ compile once per process family and never once per problem.
 
 from __future__ import annotations
 
+from functools import lru_cache
 from typing import Callable
 
 from ._jit import JIT_ENABLED, njit, types
@@ -93,6 +94,13 @@ def first_class(function: Callable, signature) -> Callable:
     """
     if not JIT_ENABLED:
         return function
+    return _first_class(function, signature)
+
+
+@lru_cache(maxsize=256)
+def _first_class(function: Callable, signature) -> _CompiledAddress:
+    # Cached: a continuation solves the same kernels hundreds of times, and
+    # the address lookup costs about as much as a small solve's Newton step.
     from numba.experimental.function_type import WrapperAddressProtocol
 
     WrapperAddressProtocol.register(_CompiledAddress)

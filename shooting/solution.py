@@ -7,6 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from .kernels.dense import polynomial_values
+
 
 @dataclass(frozen=True)
 class DenseSolution:
@@ -60,17 +62,17 @@ class DenseSolution:
         ndarray, shape (n_states,) for scalar ``t``, else (n_states, m)
             Like :func:`scipy.integrate.solve_bvp`'s ``sol``.
         """
-        t_arr = np.atleast_1d(np.asarray(t, dtype=np.float64))
-        step, theta = self._locate(t_arr, side)
-        powers = theta[:, None] ** np.arange(1, self.Q.shape[2] + 1)
-        values = self.y_start[step] + np.einsum("mnd,md->mn", self.Q[step], powers)
-        return values[0] if np.ndim(t) == 0 else values.T
+        return self._evaluate(t, side, 0)
 
     def derivative(self, t: npt.ArrayLike, side: str = "right") -> npt.NDArray[np.float64]:
         """Time derivative of the interpolant, same shapes as :meth:`__call__`."""
+        return self._evaluate(t, side, 1)
+
+    def _evaluate(self, t: npt.ArrayLike, side: str, order: int) -> npt.NDArray[np.float64]:
         t_arr = np.atleast_1d(np.asarray(t, dtype=np.float64))
         step, theta = self._locate(t_arr, side)
-        degrees = np.arange(1, self.Q.shape[2] + 1)
-        powers = degrees * theta[:, None] ** (degrees - 1)
-        values = np.einsum("mnd,md->mn", self.Q[step], powers) / self.t_step[step][:, None]
+        values = np.empty((t_arr.size, self.y_start.shape[1]))
+        polynomial_values(step, theta, self.y_start, self.Q, values, order)
+        if order == 1:
+            values /= self.t_step[step][:, None]
         return values[0] if np.ndim(t) == 0 else values.T

@@ -50,3 +50,47 @@ def expm_small(M, out):
     for i in range(m):
         for j in range(m):
             out[i, j] = P[i, j]
+
+
+@njit(types.void(types.float64[:, ::1], types.float64[::1]), cache=True)
+def balancing_scale(M, d):
+    """Diagonal scaling ``d`` (m,) such that ``diag(d)^-1 M diag(d)`` is balanced.
+
+    The Parlett–Reinsch iteration with powers of two (exact in floating
+    point, no permutations): for every index the off-diagonal column and row
+    1-norms are brought within a factor of 2, until no scaling reduces
+    their sum by 5 %.  Rows or columns that are zero off the diagonal keep
+    ``d = 1``.
+    """
+    m = M.shape[0]
+    B = np.empty((m, m))
+    for i in range(m):
+        d[i] = 1.0
+        for j in range(m):
+            B[i, j] = M[i, j]
+    changed = True
+    while changed:
+        changed = False
+        for i in range(m):
+            c = 0.0
+            r = 0.0
+            for j in range(m):
+                if j != i:
+                    c += abs(B[j, i])
+                    r += abs(B[i, j])
+            if c == 0.0 or r == 0.0:
+                continue
+            total = c + r
+            f = 1.0
+            while c < r / 2.0:
+                f *= 2.0
+                c *= 4.0
+            while c > r * 2.0:
+                f /= 2.0
+                c /= 4.0
+            if (c + r) / f < 0.95 * total:
+                changed = True
+                d[i] *= f
+                for j in range(m):
+                    B[i, j] /= f
+                    B[j, i] *= f

@@ -7,7 +7,7 @@ loops are as fast.
 
 import numpy as np
 
-from .._jit import njit
+from .._jit import njit, types
 
 
 @njit(cache=True)
@@ -21,3 +21,19 @@ def matmul(X, Y):
                 for j in range(Y.shape[1]):
                     out[i, j] += x * Y[k, j]
     return out
+
+
+@njit(types.void(types.float64[:, ::1], types.float64[:, :, ::1]), cache=True)
+def matrix_powers(E, out):
+    """``out[k] = E^k`` for ``k = 0 .. out.shape[0] - 1``; ``E`` (m, m)."""
+    m = E.shape[0]
+    for i in range(m):
+        for j in range(m):
+            out[0, i, j] = 1.0 if i == j else 0.0
+    for k in range(1, out.shape[0]):
+        for i in range(m):
+            for j in range(m):
+                acc = 0.0
+                for l in range(m):
+                    acc += E[i, l] * out[k - 1, l, j]
+                out[k, i, j] = acc
