@@ -6,7 +6,7 @@ from scipy.linalg import expm
 
 import shooting as sh
 from shooting.layout import Layout
-from shooting.linear_arcs import expm_balanced
+from shooting.linear_arcs import balancing, expm_balanced, matrix_powers
 from shooting.system import ShootingSystem
 
 import reference_problems as rp
@@ -44,6 +44,34 @@ def test_expm_balanced_matches_scipy(case, h):
     tol = 1e-11 if h > 0.01 else 1e-12
     assert np.max(np.abs(mine - reference)[big] / np.abs(reference)[big]) < tol
 
+
+
+@pytest.mark.parametrize("case", ["C", "D"])
+def test_balancing_equalises_row_and_column_norms(case):
+    # Parlett-Reinsch with powers of two: scales are exact powers of two, the
+    # similarity is exact, and every off-diagonal row/column 1-norm pair ends
+    # within a factor 2 (the stopping rule allows up to ~4x at the margin).
+    M = canonical_matrix(case, 1.0)
+    d = balancing(M)
+    assert np.all(np.log2(d) == np.round(np.log2(d)))
+    B = M * (d[None, :] / d[:, None])
+    off = np.abs(B - np.diag(np.diag(B)))
+    rows, cols = off.sum(axis=1), off.sum(axis=0)
+    active = (rows > 0) & (cols > 0)
+    assert np.all(np.maximum(rows, cols)[active] / np.minimum(rows, cols)[active] <= 4.0)
+    # The unbalanced matrix is far from this (entries span ~1e6 in case D).
+    raw_rows, raw_cols = np.abs(M).sum(axis=1), np.abs(M).sum(axis=0)
+    ratio_raw = np.max(np.maximum(raw_rows, raw_cols)[active] / np.minimum(raw_rows, raw_cols)[active])
+    assert ratio_raw > 10.0
+
+
+def test_matrix_powers_match_repeated_products():
+    E = expm_balanced(canonical_matrix("D", 1e-3))
+    powers = matrix_powers(E, 5)
+    expected = np.eye(E.shape[0])
+    for k in range(6):
+        np.testing.assert_allclose(powers[k], expected, rtol=1e-13, atol=1e-13 * np.abs(expected).max())
+        expected = E @ expected
 
 def test_exact_linear_matches_adaptive_rk_on_case_d():
     params = default_parameters("D")
