@@ -26,7 +26,7 @@ from .bang_bang import BangBangStructure, PontryaginCheck
 from .linear_models import LinearModel, linear_model
 from .parameters import ParameterError, validate_parameters
 from .deflection import solve_deflection_case
-from .structure import solve_structure
+from .structure import adjoint_start, solve_structure
 
 #: Gain scaling at the start (h = 0) of the bandwidth homotopy: KP and KD of
 #: the PD motor loop (cases C, D) by BANDWIDTH**2 and BANDWIDTH (the motor's
@@ -160,15 +160,46 @@ def analytic_start(params: Mapping[str, float]) -> tuple[BangBangStructure, np.n
     return BangBangStructure.alternating(first, n_arcs), np.concatenate([[0.0], tau, [tf]])
 
 
-def solve_linear_case(case: str, params: Mapping[str, Any]) -> CaseSolution:
-    """Solve case A, B, C or D by homotopy from the analytic case-A solution.
+def solve_linear_case(case: str, params: Mapping[str, Any], start: str = "adjoint"
+                      ) -> CaseSolution:
+    """Solve case A, B, C or D.
 
-    Every homotopy step starts from the previous step's structure and
-    switching times with the exact states and adjoints for those times
-    (:func:`.bang_bang.exact_guess`); structure repairs (inserted or dropped
-    switches) happen inside :func:`.structure.solve_structure`.
+    Parameters
+    ----------
+    case : {"A", "B", "C", "D"}
+    params : mapping
+        Validated parameters.
+    start : {"adjoint", "homotopy"}
+        ``"adjoint"``: the switching times from the exact adjoint
+        (:func:`.structure.adjoint_start`; the adjoint of these free-end cases
+        does not depend on the state), falling back to the homotopy if that
+        solve fails.  ``"homotopy"``: homotopy from the analytic case-A
+        solution (:func:`homotopy_model`); every step starts from the previous
+        step's structure and switching times with the exact states and
+        adjoints for those times.  Structure repairs (inserted or dropped
+        switches) happen inside :func:`.structure.solve_structure` either way.
     """
+    if start not in ("adjoint", "homotopy"):
+        raise ParameterError(f"start must be 'adjoint' or 'homotopy', got {start!r}")
     started = time.perf_counter()
+    umax, tf = float(params["umax"]), float(params["tf"])
+    model = homotopy_model(case, params, 1.0)
+    current, steps = None, 0
+    if start == "adjoint":
+        current = solve_structure(model, umax, tf, *adjoint_start(model, tf))
+        changes = current.changes
+    if current is None or not current.result.success:
+        current, steps, changes = _homotopy(case, params)
+    return CaseSolution(case=case, params=dict(params), model=model,
+                        structure=current.structure, result=current.result,
+                        check=current.check, homotopy_steps=steps,
+                        wall_time=time.perf_counter() - started,
+                        structure_changes=changes)
+
+
+def _homotopy(case: str, params: Mapping[str, Any]):
+    """Homotopy from the analytic case-A solution to ``case``:
+    (last structured solution, steps, every structure change on the way)."""
     umax, tf = float(params["umax"]), float(params["tf"])
     structure, times = analytic_start(params)
     current = solve_structure(homotopy_model(case, params, 0.0), umax, tf, structure, times)
@@ -186,11 +217,8 @@ def solve_linear_case(case: str, params: Mapping[str, Any]) -> CaseSolution:
         step /= 2.0
         if step < MIN_HOMOTOPY_STEP:
             current = trial
-    return CaseSolution(case=case, params=dict(params), model=homotopy_model(case, params, 1.0),
-                        structure=current.structure, result=current.result,
-                        check=current.check, homotopy_steps=steps,
-                        wall_time=time.perf_counter() - started,
-                        structure_changes=changes + current.changes)
+            changes += trial.changes
+    return current, steps, changes
 
 
 def solve_constrained_case(params: Mapping[str, Any], progress: bool = False) -> CaseSolution:

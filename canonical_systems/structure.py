@@ -19,6 +19,8 @@ from scipy.optimize import brentq
 
 import shooting as sh
 
+from shooting.linear_arcs import expm_balanced, matrix_powers
+
 from .bang_bang import (BangBangStructure, PontryaginCheck, bang_bang_problem,
                         check_pontryagin, exact_node_values)
 from .linear_models import LinearModel
@@ -33,6 +35,10 @@ SEGMENT_SPAN = 6.0
 SIGN_TOLERANCE = 1e-7
 #: Repairs (switch insertions) tried before giving up.
 MAX_REPAIRS = 8
+#: Largest stiffness-scaled sample spacing of the switching function in
+#: :func:`adjoint_start` (rho(A) * spacing): zeros closer than this are not
+#: resolved there, and the structure repair inserts them.
+ZERO_SAMPLING = 0.5
 
 
 @dataclass(frozen=True)
@@ -65,6 +71,47 @@ def shooting_method(model: LinearModel, times: npt.ArrayLike, tol: float = 1e-9
     nodes = tuple(max(2, int(np.ceil(length / span))) for length in lengths)
     return sh.MultipleShooting(nodes=nodes, integrator=sh.ExactLinear(),
                                newton=sh.NewtonOptions(tol=tol, max_iterations=60))
+
+
+def adjoint_start(model: LinearModel, tf: float, n_min: int = 512
+                  ) -> tuple[BangBangStructure, npt.NDArray[np.float64]]:
+    """Switching structure and times from the exact adjoint of a free-end case.
+
+    Maximising ``qdot(tf)`` with a free final state fixes ``lam(tf) = e_n``,
+    and ``lam' = -A^T lam`` does not involve the state, so
+    ``sigma(t) = b^T exp(A^T (tf - t)) e_n`` is known before anything is
+    solved.  It is sampled backwards from ``tf`` (the stable direction of the
+    adjoint) with the exact step map, at spacing at most
+    ``ZERO_SAMPLING / rho(A)`` (and ``n_min`` samples at least); its sign
+    changes are refined by Brent's method on the exact ``sigma``.  The
+    shooting solve started from these times verifies them.
+
+    Returns
+    -------
+    structure : BangBangStructure
+    times : ndarray, shape (n_arcs + 1,)
+        ``[0, switching times..., tf]`` (s).
+    """
+    n = model.n_states
+    rho = float(np.max(np.abs(np.linalg.eigvals(model.A))))
+    count = max(n_min, int(np.ceil(rho * tf / ZERO_SAMPLING)))
+    step = tf / count
+    lam_tf = np.zeros(n)
+    lam_tf[-1] = 1.0
+    # sigma at t = tf - k step, k = 0 .. count.
+    sigma = matrix_powers(expm_balanced(model.A.T * step), count) @ lam_tf @ model.b
+    t = tf - step * np.arange(count + 1)
+
+    def exact_sigma(s: float) -> float:
+        return float(model.b @ expm_balanced(model.A.T * (tf - s)) @ lam_tf)
+
+    # sigma(tf) = b_n = 0 for every case with an actuator: skip the endpoint.
+    values, points = sigma[1:][::-1], t[1:][::-1]                       # increasing time
+    changes = np.flatnonzero(np.signbit(values[:-1]) != np.signbit(values[1:]))
+    zeros = [brentq(exact_sigma, points[i], points[i + 1], xtol=1e-15) for i in changes]
+    first = 1 if values[0] > 0 else -1
+    return (BangBangStructure.alternating(first, len(zeros) + 1),
+            np.concatenate([[0.0], zeros, [tf]]))
 
 
 def wrong_sign_zeros(func, times: npt.NDArray[np.float64], k: int, direction: float,

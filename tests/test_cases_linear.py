@@ -35,10 +35,11 @@ import pytest
 
 from canonical_systems.analytic import case_a_optimal_final_speed, switching_times_analytic
 from canonical_systems.bang_bang import BangBangStructure, check_pontryagin
-from canonical_systems.cases import BANDWIDTH, continue_in_tf, homotopy_model, solve_case
+from canonical_systems.cases import (BANDWIDTH, continue_in_tf, homotopy_model, solve_case,
+                                     solve_linear_case)
 from canonical_systems.linear_models import hamiltonian, linear_model
-from canonical_systems.parameters import resolve_parameters
-from canonical_systems.structure import shooting_method, solve_structure
+from canonical_systems.parameters import ParameterError, resolve_parameters
+from canonical_systems.structure import adjoint_start, shooting_method, solve_structure
 from canonical_systems.switching_integral import (
     optimal_value_by_switching_integral,
     simulate_bang_bang,
@@ -163,14 +164,16 @@ def test_case_a_equals_closed_form(tf):
                                switching_times_analytic("A", params, tf), rtol=0.0, atol=TIME_ATOL)
 
 
+@pytest.mark.parametrize("start", ("adjoint", "homotopy"))
 @pytest.mark.parametrize("case, tf", [("B", 2.2), ("B", 0.95), ("D", 2.2),
                                       ("D", 6 * np.pi / 10 + 5e-4)])
-def test_solve_case_just_after_a_half_period(case, tf):
+def test_solve_case_just_after_a_half_period(case, tf, start):
     # 7 pi / omega = 2.1991 s: case A switches first at 0.0009 s; the motor
     # lag of case B (about 0.01 s) removes that switch, and the oracle has
     # six.  Along the homotopy the first arc collapses at t = 0 and the
     # structure repair must drop it (structure.remove_shortest_arc).
-    assert_matches_oracle(solve_case(case, defaults(case, tf=tf)))
+    solution = solve_linear_case(case, defaults(case, tf=tf), start)
+    assert_matches_oracle(solution)
 
 
 # ----------------------------------------------------------------------------
@@ -261,6 +264,35 @@ def test_homotopy_start_is_solved_from_the_case_a_guess():
     np.testing.assert_allclose(solved.result.switching_times, zeros, rtol=0.0, atol=TIME_ATOL)
     assert solved.result.sol(tf)[start.n_states - 1] == pytest.approx(value, rel=OBJECTIVE_RTOL)
 
+
+
+@pytest.mark.parametrize("tf", (0.3, 1.0, 2.2))
+@pytest.mark.parametrize("case", CASES)
+def test_adjoint_start_finds_the_oracle_switches(case, tf):
+    # The exact-adjoint start (matrix powers of exp(A^T h), Brent on expm) and
+    # the oracle (DOP853 + brentq) share no code; both resolve the zeros to
+    # rounding, so the start is already the solution's structure.
+    params = defaults(case, tf=tf)
+    model = linear_model(case, params)
+    structure, times = adjoint_start(model, tf)
+    _, zeros, _ = oracle(model, tf, params["umax"])
+    np.testing.assert_allclose(times[1:-1], zeros, rtol=0.0, atol=TIME_ATOL)
+    assert structure.signs[-1] == 1         # sigma > 0 just before tf
+
+
+@pytest.mark.parametrize("case", CASES)
+def test_homotopy_start_reaches_the_same_extremal_as_the_adjoint_start(case):
+    params = defaults(case)
+    by_adjoint = solve_linear_case(case, params, start="adjoint")
+    by_homotopy = solve_linear_case(case, params, start="homotopy")
+    assert by_adjoint.homotopy_steps == 0 and by_homotopy.homotopy_steps >= 1
+    assert by_homotopy.result.success and by_homotopy.check.ok
+    assert by_homotopy.structure == by_adjoint.structure
+    np.testing.assert_allclose(by_homotopy.switching_times, by_adjoint.switching_times,
+                               rtol=0.0, atol=TIME_ATOL)
+    assert by_homotopy.objective == pytest.approx(by_adjoint.objective, rel=OBJECTIVE_RTOL)
+    with pytest.raises(ParameterError, match="start"):
+        solve_linear_case(case, params, start="guess")
 
 # ----------------------------------------------------------------------------
 # structure repair and its failure path
