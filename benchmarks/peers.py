@@ -21,8 +21,8 @@ the most accurate run with "not reached"):
    guess (the converged node values, switching times shifted by 1 ms and the
    contact multiplier by 1 %), the way a continuation step starts.  *cold*:
    the full :func:`canonical_systems.cases.solve_case` path from the
-   parameters (homotopy from the analytic case-A solution; case E adds the
-   continuation in ``phi_max``).  Both with ``ExactLinear`` (the default of
+   parameters (switching times from the exact adjoint, verified by one
+   shooting solve; case E adds the continuation in ``phi_max``).  Both with ``ExactLinear`` (the default of
    the case solver) and with ``AdaptiveRK(rtol=1e-10, atol=1e-12)`` (same
    nodes; for the cold path the case solver's method factory is swapped for
    the duration of the timing).
