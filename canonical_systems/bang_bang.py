@@ -1,13 +1,15 @@
 """Linear bang-bang optimal control problems as MPBVPs for :mod:`shooting`.
 
-A :class:`BangBangStructure` fixes the control sign of every arc and the kind
-of every interior point (switch or contact point of the deflection
-constraint).  :func:`bang_bang_problem` turns a linear model, a structure and
+A :class:`BangBangStructure` fixes the control sign of every arc (or marks
+it a boundary arc of the deflection constraint) and the kind of every
+interior point (switch, contact point, entry into or exit from a boundary
+arc).  :func:`bang_bang_problem` turns a linear model, a structure and
 guessed times into an :class:`shooting.MPBVP` whose starting guess is exact
 for those times (states propagated forward and adjoints backward by matrix
 exponentials).  :func:`check_pontryagin` verifies a converged solution
 against the necessary conditions: sign of the switching function on every
-arc, constancy of the Hamiltonian, the state constraint and the multipliers.
+bang arc, boundary control and multiplier on every boundary arc, constancy of
+the Hamiltonian, the state constraint and the multipliers.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ from shooting.linear_arcs import expm_balanced as expm
 from shooting.linear_arcs import matrix_powers
 
 from .bang_bang_kernels import canonical_boundary, canonical_interior, canonical_rhs
+from .boundary_arc_kernels import ENTRY, EXIT, boundary_arc_interior, boundary_arc_rhs
 from .linear_models import LinearModel
 
 
@@ -48,10 +51,14 @@ class BangBangStructure:
     Attributes
     ----------
     signs : tuple of int, length n_arcs
-        Control sign (+1 or -1) on each arc: ``u = sign * umax``.
+        Control sign (+1 or -1) on each arc: ``u = sign * umax``; 0 marks a
+        boundary arc of the deflection constraint (``u = u_b(x)``).
     kinds : tuple of int, length n_arcs - 1
-        Each interior point: 0 switch, +1 contact with ``g^T x = phi_max``,
-        -1 contact with ``g^T x = -phi_max``.
+        Each interior point: 0 switch; ``s``, ``ENTRY * s``, ``EXIT * s``
+        a contact point, an entry into or an exit from a boundary arc of the
+        side ``s`` (+1: ``g^T x = phi_max``, -1: ``g^T x = -phi_max``); see
+        :mod:`.boundary_arc_kernels`.  Every nonzero kind carries one
+        multiplier.
     """
 
     signs: tuple[int, ...]
@@ -64,6 +71,14 @@ class BangBangStructure:
             same = self.signs[k] == self.signs[k + 1]
             if kind == 0 and same:
                 raise ValueError(f"interior point {k + 1} is a switch but the sign does not change")
+        for k in self.boundary_arcs:
+            if not (0 < k < self.n_arcs - 1 and self.kinds[k - 1] in (ENTRY, -ENTRY)
+                    and self.kinds[k] == self.kinds[k - 1] // ENTRY * EXIT):
+                raise ValueError(f"boundary arc {k} needs an entry before and an exit of "
+                                 f"the same side after it")
+        junctions = sum(1 for kind in self.kinds if abs(kind) in (ENTRY, EXIT))
+        if junctions != 2 * len(self.boundary_arcs):
+            raise ValueError("an entry or exit point without its boundary arc")
 
     @classmethod
     def alternating(cls, first_sign: int, n_arcs: int) -> "BangBangStructure":
@@ -77,11 +92,24 @@ class BangBangStructure:
 
     @property
     def n_contacts(self) -> int:
+        """Number of contact (touch) points."""
+        return sum(1 for kind in self.kinds if abs(kind) == 1)
+
+    @property
+    def n_multipliers(self) -> int:
+        """Number of jump multipliers (contacts, entries and exits)."""
         return sum(1 for kind in self.kinds if kind != 0)
 
+    @property
+    def boundary_arcs(self) -> tuple[int, ...]:
+        """Indices of the boundary arcs."""
+        return tuple(k for k, sign in enumerate(self.signs) if sign == 0)
+
     def interior_sizes(self, n: int) -> tuple[int, ...]:
-        """Conditions per interior point: 2n + 1 (switch), 2n + 2 (contact)."""
-        return tuple(2 * n + 1 if kind == 0 else 2 * n + 2 for kind in self.kinds)
+        """Conditions per interior point: 2n + 1 (switch), 2n + 2 (contact),
+        2n + 4 (entry), 2n (exit)."""
+        sizes = {0: 2 * n + 1, 1: 2 * n + 2, ENTRY: 2 * n + 4, EXIT: 2 * n}
+        return tuple(sizes[abs(kind)] for kind in self.kinds)
 
 
 def pack_constants(model: LinearModel, umax: float, structure: BangBangStructure,
@@ -199,30 +227,76 @@ def bang_bang_problem(model: LinearModel, umax: float, tf: float,
         Required when the structure has contact points.
     state_guess : callable or ndarray, optional
         Canonical-state guess (default: :func:`exact_guess` for the times).
-    mu_guess : array_like, shape (n_contacts,)
-        Guessed contact multipliers.
+    mu_guess : array_like, shape (n_multipliers,)
+        Guessed multipliers of the contacts, entries and exits.
 
     Returns
     -------
     shooting.MPBVP
         Canonical state ``[x, lam]`` (2n,), unknown times and multipliers.
     """
-    if structure.n_contacts and constraint is None:
-        raise ValueError("a structure with contact points needs a constraint")
+    if structure.n_multipliers and constraint is None:
+        raise ValueError("a structure with contact points or boundary arcs needs a constraint")
     times = np.asarray(times_guess, dtype=float)
     mu = np.asarray(mu_guess, dtype=float)
-    if mu.size != structure.n_contacts:
-        mu = np.ones(structure.n_contacts)
+    if mu.size != structure.n_multipliers:
+        mu = np.ones(structure.n_multipliers)
     guess_y = exact_guess(model, umax, times, structure) if state_guess is None else state_guess
     n = model.n_states
     names = tuple(model.state_names) + tuple(f"lambda{i + 1}" for i in range(n))
+    # The boundary-arc kernels are a superset; the plain ones keep cases A-D
+    # (and E without boundary arcs) on their small compiled call graph.
+    rhs, interior = ((boundary_arc_rhs, boundary_arc_interior) if structure.boundary_arcs
+                     else (canonical_rhs, canonical_interior))
     return sh.MPBVP(
-        rhs=canonical_rhs, boundary=canonical_boundary, interior=canonical_interior,
+        rhs=rhs, boundary=canonical_boundary, interior=interior,
         n_states=2 * n, n_arcs=structure.n_arcs, n_boundary=2 * n,
         interior_sizes=structure.interior_sizes(n), t0=0.0, tf=float(tf),
-        n_parameters=structure.n_contacts,
+        n_parameters=structure.n_multipliers,
         constants=pack_constants(model, umax, structure, constraint),
         guess=sh.Guess(times=times, y=guess_y, parameters=mu), state_names=names)
+
+
+def boundary_control(model: LinearModel, g: npt.ArrayLike, x: npt.ArrayLike
+                     ) -> npt.NDArray[np.float64]:
+    """Control ``u_b = -g^T A^2 x / g^T A b`` (rad/s) that keeps ``S'' = 0``.
+
+    Parameters
+    ----------
+    model : LinearModel
+    g : array_like, shape (n,)
+        Constraint gradient (order 2: ``g^T b = 0``, ``g^T A b != 0``).
+    x : array_like, shape (n,) or (n, m)
+        States.
+
+    Returns
+    -------
+    ndarray, shape () or (m,)
+    """
+    g = np.asarray(g, dtype=float)
+    return -(g @ model.A @ model.A @ np.asarray(x)) / (g @ model.A @ model.b)
+
+
+def boundary_multiplier(model: LinearModel, g: npt.ArrayLike, side: int, lam: npt.ArrayLike
+                        ) -> npt.NDArray[np.float64]:
+    """Multiplier ``eta = s (A^2 b)^T lam / g^T A b`` of a boundary arc of side ``s``
+    (direct adjoining, >= 0 on an optimal arc; docs/deflection.md).
+
+    Parameters
+    ----------
+    model : LinearModel
+    g : array_like, shape (n,)
+    side : {+1, -1}
+    lam : array_like, shape (n,) or (n, m)
+        Adjoints.
+
+    Returns
+    -------
+    ndarray, shape () or (m,)
+    """
+    g = np.asarray(g, dtype=float)
+    a2b = model.A @ model.A @ model.b
+    return side * (a2b @ np.asarray(lam)) / (g @ model.A @ model.b)
 
 
 @dataclass(frozen=True)
@@ -239,10 +313,18 @@ class PontryaginCheck:
         ``min over arcs of sign_k * sigma(t) / max|sigma|`` (>= -tol when
         the switching function agrees with the control everywhere).
     hamiltonian_spread : float
-        ``(max H - min H) / max |H|`` over the grid (H is constant for an
-        autonomous problem, jumps included).
+        ``(max H - min H) / max(|H|, sum_i |lam_i f_i|)`` over the grid (H is
+        constant for an autonomous problem, jumps included; its terms, not H,
+        set the scale of rounding and interpolation errors: on the boundary
+        arcs of case E they are 4e3 times ``|H|``).
     max_violation : float
         ``max(|g^T x| - phi_max)`` (rad), or 0 without constraint.
+    boundary_control : float
+        ``max |u_b| / umax`` over the boundary arcs (<= 1 when admissible;
+        0 without boundary arcs).
+    boundary_multiplier : float
+        ``min eta / max |eta|`` over the boundary arcs (>= -tol when the
+        multiplier has the right sign; 0 without boundary arcs).
     """
 
     ok: bool
@@ -250,6 +332,8 @@ class PontryaginCheck:
     worst_sign: float
     hamiltonian_spread: float
     max_violation: float
+    boundary_control: float = 0.0
+    boundary_multiplier: float = 0.0
 
 
 def check_pontryagin(model: LinearModel, umax: float, structure: BangBangStructure,
@@ -259,9 +343,12 @@ def check_pontryagin(model: LinearModel, umax: float, structure: BangBangStructu
                      multiplier_tol: float = 1e-6) -> PontryaginCheck:
     """Verify a converged solution against Pontryagin's conditions.
 
-    The switching function is sampled strictly inside every arc (where the
-    maximum principle demands ``sign_k * sigma >= 0``); exact zeros at the
-    switching points are excluded by construction of the samples.  Contact
+    The switching function is sampled strictly inside every bang arc (where
+    the maximum principle demands ``sign_k * sigma >= 0``); exact zeros at
+    the switching points are excluded by construction of the samples.  On a
+    boundary arc the boundary control must be admissible, ``|u_b| <= umax``
+    (to ``sign_tol`` relative), and its multiplier ``eta >= 0`` (to
+    ``multiplier_tol`` relative to its largest value).  Contact
     multipliers must be ``>= -multiplier_tol``: at the onset of contact the
     multiplier is zero and its equation degenerates, so it is determined only
     to about 1e3-1e4 times the shooting tolerance (measured -2e-8 with
@@ -270,23 +357,32 @@ def check_pontryagin(model: LinearModel, umax: float, structure: BangBangStructu
     n = model.n_states
     times = result.times
     worst = np.inf
-    h_values = []
+    h_values, h_terms = [], 0.0
     sigma_scale = 0.0
     samples = []
+    u_ratio, etas = 0.0, []
     for k in range(structure.n_arcs):
         a, b = times[k], times[k + 1]
         m = max(8, int(n_points * (b - a) / (times[-1] - times[0])))
         t = a + (b - a) * (np.arange(m) + 0.5) / m
         y = result.sol(t)
-        sigma = model.b @ y[n:]
-        u = umax * structure.signs[k]
-        h_values.append(np.einsum("in,in->n", y[n:], model.A @ y[:n] + model.b[:, None] * u))
-        samples.append((structure.signs[k], sigma))
-        sigma_scale = max(sigma_scale, np.max(np.abs(sigma)))
+        if structure.signs[k] == 0:
+            u = boundary_control(model, constraint.g, y[:n])
+            u_ratio = max(u_ratio, float(np.max(np.abs(u))) / umax)
+            etas.append(boundary_multiplier(model, constraint.g,
+                                            structure.kinds[k - 1] // ENTRY, y[n:]))
+        else:
+            u = umax * structure.signs[k]
+            sigma = model.b @ y[n:]
+            samples.append((structure.signs[k], sigma))
+            sigma_scale = max(sigma_scale, np.max(np.abs(sigma)))
+        terms = y[n:] * (model.A @ y[:n] + model.b[:, None] * u)
+        h_values.append(terms.sum(axis=0))
+        h_terms = max(h_terms, float(np.max(np.abs(terms).sum(axis=0))))
     for sign, sigma in samples:
         worst = min(worst, float(np.min(sign * sigma)) / max(sigma_scale, 1e-300))
     h_all = np.concatenate(h_values)
-    spread = float((h_all.max() - h_all.min()) / max(np.max(np.abs(h_all)), 1e-300))
+    spread = float((h_all.max() - h_all.min()) / max(np.max(np.abs(h_all)), h_terms, 1e-300))
     violation = 0.0
     if constraint is not None:
         t = np.linspace(times[0], times[-1], n_points)
@@ -301,9 +397,20 @@ def check_pontryagin(model: LinearModel, umax: float, structure: BangBangStructu
     if violation > constraint_tol:
         problems.append(f"the deflection constraint is violated by {violation:.2e} rad")
     if np.any(result.parameters < -multiplier_tol):
-        problems.append(f"a contact multiplier is negative ({result.parameters})")
+        problems.append(f"a contact or junction multiplier is negative ({result.parameters})")
+    eta_margin = 0.0
+    if etas:
+        eta = np.concatenate(etas)
+        eta_margin = float(eta.min() / max(np.max(np.abs(eta)), 1e-300))
+        if u_ratio > 1.0 + sign_tol:
+            problems.append(f"the boundary control exceeds the bound (max |u_b| / umax "
+                            f"= {u_ratio:.6g})")
+        if eta_margin < -multiplier_tol:
+            problems.append(f"the boundary-arc multiplier is negative (min eta / max |eta| "
+                            f"= {eta_margin:.2e})")
     ok = not problems
     message = "; ".join(problems) if problems else (
         f"sign margin {worst:.2e}, Hamiltonian spread {spread:.2e}, "
-        f"constraint margin {-violation:.2e} rad")
-    return PontryaginCheck(ok, message, worst, spread, violation)
+        f"constraint margin {-violation:.2e} rad"
+        + (f", max |u_b| / umax {u_ratio:.4f}, eta margin {eta_margin:.2e}" if etas else ""))
+    return PontryaginCheck(ok, message, worst, spread, violation, u_ratio, eta_margin)

@@ -22,10 +22,10 @@ import shooting as sh
 import shooting.progress
 
 from .analytic import switching_times_analytic
-from .bang_bang import BangBangStructure, PontryaginCheck
+from .bang_bang import BangBangStructure, PontryaginCheck, boundary_control
 from .linear_models import LinearModel, linear_model
 from .parameters import ParameterError, validate_parameters
-from .deflection import solve_deflection_case
+from .deflection import DEFLECTION_GRADIENT, solve_deflection_case
 from .structure import solve_structure
 
 #: Gain scaling at the start (h = 0) of the bandwidth homotopy: KP and KD of
@@ -65,7 +65,10 @@ class CaseSolution:
         Seconds for the whole case solve (homotopy included).
     structure_changes : tuple of str
         Every change of the arc structure made on the way (inserted or
-        dropped switches, contact points), for the report.
+        dropped switches, contact points, boundary arcs), for the report.
+    boundary_arcs : list of (float, float)
+        Entry and exit times (s) of the boundary arcs of the deflection
+        bound (case E).
     """
 
     case: str
@@ -96,14 +99,20 @@ class CaseSolution:
     def contact_points(self) -> list[float]:
         """Contact (touch) points of the deflection constraint (s)."""
         return [float(t) for t, kind in zip(self.result.switching_times, self.structure.kinds)
-                if kind != 0]
+                if abs(kind) == 1]
 
     def control(self, t: npt.ArrayLike) -> npt.NDArray[np.float64]:
-        """Optimal control ``theta_dot_d(t)`` (rad/s), right-continuous."""
+        """Optimal control ``theta_dot_d(t)`` (rad/s), right-continuous; the
+        boundary control ``u_b(x(t))`` on boundary arcs."""
         t = np.asarray(t, dtype=float)
         arc = np.clip(np.searchsorted(self.result.times, t, side="right") - 1, 0,
                       self.structure.n_arcs - 1)
-        return self.params["umax"] * np.asarray(self.structure.signs, dtype=float)[arc]
+        u = self.params["umax"] * np.asarray(self.structure.signs, dtype=float)[arc]
+        on_arc = np.asarray(self.structure.signs)[arc] == 0
+        if np.any(on_arc):
+            x = self.result.sol(t[on_arc])[:self.model.n_states]
+            u[on_arc] = boundary_control(self.model, DEFLECTION_GRADIENT, x)
+        return u
 
     def trajectory(self, n_points: int = 2001) -> dict[str, npt.NDArray[np.float64]]:
         """States, adjoints, control and switching function on a fine grid.
@@ -201,11 +210,14 @@ def solve_constrained_case(params: Mapping[str, Any], progress: bool = False) ->
         return replace(unconstrained, case="E", params=dict(params))
     result, structure, check, steps, changes = solve_deflection_case(params, unconstrained,
                                                                      progress)
+    arcs = [(float(result.times[k]), float(result.times[k + 1]))
+            for k in structure.boundary_arcs]
     return CaseSolution(case="E", params=dict(params), model=unconstrained.model,
                         structure=structure, result=result, check=check,
                         homotopy_steps=unconstrained.homotopy_steps + steps,
                         wall_time=time.perf_counter() - started,
-                        structure_changes=unconstrained.structure_changes + changes)
+                        structure_changes=unconstrained.structure_changes + changes,
+                        boundary_arcs=arcs)
 
 
 def solve_case(case: str, params: Mapping[str, Any]) -> CaseSolution:

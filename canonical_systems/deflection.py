@@ -8,15 +8,26 @@ appears in ``S''``).  A *contact point* ``t_b`` adds the interior conditions
 ``mu >= 0`` as an unknown parameter (the paper's ``mu0' = 0``).  All of it is
 posed through the generic kernels of :mod:`.bang_bang_kernels`.
 
+A *boundary arc* (``S = 0`` on an interval, boundary control ``u_b`` with
+``S'' = 0``) is posed through :mod:`.boundary_arc_kernels`: entry with
+``S = S' = 0``, an adjoint jump ``nu s g`` and ``sigma = sigma' = 0``, exit
+with a jump ``nu s g`` (derivation and sign conditions: docs/deflection.md).
+
 The solution is found by homotopy from the unconstrained case-D optimum:
 ``phi_max`` is continued down from the unconstrained maximum deflection.  At
 that value a contact point at the time of maximal deflection (``mu = 0``)
 solves the constrained problem exactly; continuation then follows it.  When
 the deflection reaches the bound elsewhere, a further contact point is
-inserted there.  When the structure changes in a way this formulation cannot
-follow (the touch point turning into a boundary arc, a multiplier of the
-wrong sign, a switching function of the wrong sign), the continuation stops
-and the result says so with status ``STRUCTURE_VIOLATED``.
+inserted there.  When it reaches the bound again inside the same run of
+constant control as an existing contact point (between the same two
+switches), the touch point is turning into a boundary arc: the run becomes a
+boundary arc, entered and left at its two switches, and the continuation
+goes on from a guess that satisfies all differential equations and jumps
+exactly (:func:`.boundary_arc.consistent_guess`).  When the structure changes
+in a way this formulation cannot follow (a multiplier of the wrong sign, an
+inadmissible boundary control, a switching function of the wrong sign that
+no inserted switch repairs), the continuation stops and the result says so
+with status ``STRUCTURE_VIOLATED``.
 """
 
 from __future__ import annotations
@@ -32,6 +43,8 @@ import shooting as sh
 
 from .bang_bang import (BangBangStructure, DeflectionConstraint, bang_bang_problem,
                         check_pontryagin)
+from .boundary_arc import consistent_guess
+from .boundary_arc_kernels import ENTRY, EXIT
 from .linear_models import LinearModel
 from .structure import missing_switches, shooting_method
 
@@ -45,6 +58,12 @@ MAX_ATTEMPTS = 40
 REFINE = 1e-5
 #: First continuation step, relative to the unconstrained peak deflection.
 FIRST_STEP = 0.004
+#: Smallest continuation step, relative to phi: where Newton needs smaller
+#: steps the structure is degenerating (e.g. a junction multiplier and the
+#: boundary-arc multiplier at the entry vanishing together); crawling closer
+#: (the solver's default floor is 1e-6 of the first step) costs thousands of
+#: solves and gains nothing.
+MIN_STEP = 1e-6
 
 
 def deflection_extrema(model: LinearModel, result: sh.SolveResult,
@@ -105,9 +124,11 @@ def split_at_zeros(model: LinearModel, structure: BangBangStructure, result: sh.
                    zeros: list[float]) -> tuple[BangBangStructure, npt.NDArray[np.float64]]:
     """Insert switches at ``zeros`` of sigma, keeping the contact points.
 
-    Every arc takes the sign of the switching function at its midpoint.
+    Every bang arc takes the sign of the switching function at its midpoint;
+    boundary arcs (where sigma vanishes and no zero is sought) stay.
     """
     n = model.n_states
+    old_times = np.asarray(result.times)
     times = list(result.times)
     kinds = [None] + list(structure.kinds) + [None]
     for z in sorted(zeros):
@@ -116,8 +137,72 @@ def split_at_zeros(model: LinearModel, structure: BangBangStructure, result: sh.
         kinds.insert(k, 0)
     times = np.array(times)
     mids = 0.5 * (times[:-1] + times[1:])
-    signs = tuple(int(v) for v in np.where(model.b @ result.sol(mids)[n:] >= 0, 1, -1))
-    return BangBangStructure(signs, tuple(kinds[1:-1])), times
+    signs = np.where(model.b @ result.sol(mids)[n:] >= 0, 1, -1)
+    old_arc = np.searchsorted(old_times, mids) - 1
+    signs[np.asarray(structure.signs)[old_arc] == 0] = 0
+    return BangBangStructure(tuple(int(v) for v in signs), tuple(kinds[1:-1])), times
+
+
+def contact_run(structure: BangBangStructure, times: npt.NDArray[np.float64],
+                t: float) -> tuple[int, int] | None:
+    """The run of bang arcs of a contact point next to time ``t``.
+
+    A run is a maximal sequence of arcs of one control sign joined by
+    contact points only, i.e. the arcs between two switches.  The run
+    considered is that of the contact point nearest to ``t``; it is returned
+    (first and last arc) if ``t`` lies in it or in the arc just before or
+    after it (the deflection may peak just across a switch, inside a short
+    reverse pulse), and None otherwise, or if the run touches ``t = 0`` or
+    ``tf`` or is not bounded by switches (no switch to enter or leave a
+    boundary arc at).
+    """
+    points = np.nonzero(np.abs(np.asarray(structure.kinds)) == 1)[0] + 1
+    if points.size == 0:
+        return None
+    k = int(points[np.argmin(np.abs(np.asarray(times)[points] - t))])   # arc after it
+    first = last = k
+    while first > 0 and abs(structure.kinds[first - 1]) == 1:
+        first -= 1
+    while last < structure.n_arcs - 1 and abs(structure.kinds[last]) == 1:
+        last += 1
+    if (first == 0 or last == structure.n_arcs - 1
+            or structure.kinds[first - 1] != 0 or structure.kinds[last] != 0
+            or not times[first - 1] <= t <= times[last + 2]):
+        return None
+    return first, last
+
+
+def insert_boundary_arc(structure: BangBangStructure, times: npt.NDArray[np.float64],
+                        multipliers: npt.NDArray[np.float64], first: int, last: int, side: int
+                        ) -> tuple[BangBangStructure, npt.NDArray[np.float64],
+                                   npt.NDArray[np.float64]]:
+    """Replace the run of arcs ``first .. last`` (joined by contact points) by
+    one boundary arc of bound ``side``, entered at the switch before it and
+    left at the switch after it.
+
+    The contact multipliers of the run are dropped; their sum, split in
+    halves, guesses the entry and exit jumps (the multipliers of the
+    boundary arc, ``nu_entry + nu_exit + int eta dt``, add up to
+    ``d qdot(tf) / d phi_max``, which the contacts carried before).
+
+    Returns
+    -------
+    structure, times (n_arcs + 1,), multipliers (n_multipliers,)
+    """
+    kinds = list(structure.kinds)
+    ranks = np.cumsum([kind != 0 for kind in kinds]) - 1       # multiplier of each point
+    inner = range(first, last)                                 # contacts inside the run
+    carried = float(sum(multipliers[ranks[j]] for j in inner))
+    keep = [i for i in range(len(multipliers)) if i not in {int(ranks[j]) for j in inner}]
+    mu = list(np.asarray(multipliers)[keep])
+    entry_rank = int(np.count_nonzero(kinds[:first - 1]))
+    mu[entry_rank:entry_rank] = [0.5 * carried, 0.5 * carried]
+    kinds[first - 1] = ENTRY * side
+    kinds[last] = EXIT * side
+    del kinds[first:last]
+    signs = list(structure.signs[:first]) + [0] + list(structure.signs[last + 1:])
+    new_times = np.delete(np.asarray(times, dtype=float), range(first + 1, last + 1))
+    return BangBangStructure(tuple(signs), tuple(kinds)), new_times, np.array(mu)
 
 
 def solve_deflection_case(params: Mapping[str, Any], unconstrained,
@@ -141,7 +226,8 @@ def solve_deflection_case(params: Mapping[str, Any], unconstrained,
     steps : int
         Accepted continuation steps.
     changes : tuple of str
-        The structure changes made (contact points, switches inserted).
+        The structure changes made (contact points, boundary arcs, switches
+        inserted).
     """
     model = unconstrained.model
     umax, tf, phi_max = float(params["umax"]), float(params["tf"]), float(params["phi_max"])
@@ -157,7 +243,7 @@ def solve_deflection_case(params: Mapping[str, Any], unconstrained,
     structure, times = insert_contact(structure, result.times, t_peak, int(np.sign(d_peak)))
     changes = [f"contact point inserted at t = {t_peak:.6g} s (deflection {d_peak:.6g} rad "
                f"reaches the bound at phi_max = {abs(d_peak):.6g} rad)"]
-    guess_sol, guess_times, mu = result.sol, times, np.zeros(1)
+    guess_y, guess_times, mu = _dense_guess(result), times, np.zeros(1)
     steps = repairs = 0
     last, last_structure, last_phi = result, unconstrained.structure, phi
     initial, step = None, FIRST_STEP * phi
@@ -169,7 +255,7 @@ def solve_deflection_case(params: Mapping[str, Any], unconstrained,
             constraint = DeflectionConstraint(DEFLECTION_GRADIENT, value)
             if previous is None:
                 return bang_bang_problem(model, umax, tf, structure, guess_times, constraint,
-                                         state_guess=lambda t, arc: guess_sol(t), mu_guess=mu)
+                                         state_guess=guess_y, mu_guess=mu)
             return bang_bang_problem(model, umax, tf, structure, previous.times, constraint,
                                      state_guess=previous.node_values,
                                      mu_guess=previous.parameters)
@@ -182,7 +268,8 @@ def solve_deflection_case(params: Mapping[str, Any], unconstrained,
             return check.ok
 
         run = sh.natural_continuation(family, phi, phi_max, step, method, initial=initial,
-                                      callback=accept, progress=progress)
+                                      min_step=MIN_STEP * phi, callback=accept,
+                                      progress=progress)
         good = run.results[:-1] if rejected else run.results
         steps += len(good)
         if good:
@@ -206,7 +293,21 @@ def solve_deflection_case(params: Mapping[str, Any], unconstrained,
         contacts = failed.switching_times[np.array(structure.kinds) != 0]
         where = _violation(model, failed, value, contacts)
         zeros = missing_switches(model, structure, failed)
-        if where is not None:
+        run_ = None if where is None else contact_run(structure, failed.times, where[0])
+        guess_y = _dense_guess(failed)
+        if run_ is not None:
+            # The bound is reached twice between the same two switches: the
+            # touch point is spreading into a boundary arc.
+            first, last = run_
+            structure, guess_times, mu = insert_boundary_arc(
+                structure, failed.times, failed.parameters, first, last, where[2])
+            guess_y = consistent_guess(model, umax, structure, guess_times, mu,
+                                       DEFLECTION_GRADIENT)
+            changes.append(f"boundary arc inserted on [{guess_times[first]:.6g}, "
+                           f"{guess_times[first + 1]:.6g}] s (the deflection reaches the bound "
+                           f"again at t = {where[0]:.6g} s, next to a contact point) at "
+                           f"phi_max = {value:.6g} rad")
+        elif where is not None:
             # The deflection reaches the bound at another extremum: add a contact there.
             old = structure
             structure, guess_times = insert_contact(structure, failed.times, where[0], where[2])
@@ -225,7 +326,7 @@ def solve_deflection_case(params: Mapping[str, Any], unconstrained,
         repairs += 1
         if repairs > MAX_REPAIRS:
             break
-        guess_sol, phi = failed.sol, value
+        phi = value
         initial, step = None, FIRST_STEP * phi
         method = shooting_method(model, guess_times)
     return (_structure_change(last, last_phi, phi_max,
@@ -233,13 +334,17 @@ def solve_deflection_case(params: Mapping[str, Any], unconstrained,
             last_structure, None, steps, tuple(changes))
 
 
+def _dense_guess(result: sh.SolveResult) -> sh.problem.StateGuess:
+    """Guess ``y(t, arc)`` read off a solution's dense output."""
+    sol = result.sol
+    return lambda t, arc: sol(t)
+
+
 def _structure_change(result: sh.SolveResult, reached: float, target: float,
                       why: str) -> sh.SolveResult:
-    message = (f"STRUCTURE_VIOLATED: the contact-point structure was followed down to "
-               f"phi_max = {reached:.10g} rad but not to {target:.10g} rad ({why}); the "
-               f"returned trajectory is the one at {reached:.10g} rad. Below it the optimal "
-               f"structure changes in a way this formulation does not solve: for the default "
-               f"parameters a boundary arc of the deflection bound appears (interior control "
-               f"with S'' = 0, confirmed by the LP of canonical_systems.lp_check). "
+    message = (f"STRUCTURE_VIOLATED: the structure of contact points and boundary arcs was "
+               f"followed down to phi_max = {reached:.10g} rad but not to {target:.10g} rad "
+               f"({why}); the returned trajectory is the one at {reached:.10g} rad. Below it "
+               f"the optimal structure changes in a way this formulation does not follow. "
                f"{sh.STATUS_MESSAGES[sh.Status.STRUCTURE_VIOLATED]}")
     return replace(result, status=sh.Status.STRUCTURE_VIOLATED, message=message)

@@ -9,9 +9,10 @@
   solution (:mod:`.lp_check`, N = 4000) on top of the shooting solution.
 * :func:`make_phi_sweep` -- the optimum ``qdot(tf)`` against ``phi_max``
   from above the unconstrained peak deflection down into the boundary-arc
-  regime: the LP over the whole range, the shooting values (marked) where the
-  touch-point structure holds and the refusals (``STRUCTURE_VIOLATED``)
-  below it, and the line ``umax + omega phi_max`` (the velocity-source bound
+  regime: the LP over the whole range, the shooting values (marked: touch
+  points only, or a boundary arc plus a touch point) and the refusals
+  (``STRUCTURE_VIOLATED``) below 0.4838 rad, where the entry into the
+  boundary arc degenerates, and the line ``umax + omega phi_max`` (the velocity-source bound
   of benchmarks.md, section 5, which the PT2 motor exceeds in the
   boundary-arc regime).
 
@@ -39,6 +40,7 @@ __all__ = [
     "SWEEP_STEM",
     "figure_5",
     "make_figure_5",
+    "make_figure_5_boundary",
     "make_phi_sweep",
     "phi_sweep",
     "sweep_data",
@@ -46,16 +48,20 @@ __all__ = [
 
 FIGURE5_STEM = "figure5"
 SWEEP_STEM = "figure5_phi_sweep"
+BOUNDARY_STEM = "figure5_boundary"
+#: Deflection bound of the boundary-arc variant of Fig. 5 (rad).
+BOUNDARY_PHI = 0.5
 _DPI = 150
 #: LP grid of the Fig. 5 zoom and of the sweep.
 _N_FIGURE = 4000
 _N_SWEEP = 2000
 #: phi_max values of the sweep (rad): LP everywhere, shooting at the marked ones.
-_LP_PHI = np.round(np.union1d(np.linspace(0.490, 0.522, 33),
+_LP_PHI = np.round(np.union1d(np.linspace(0.450, 0.522, 73),
                               np.linspace(0.5125, 0.5190, 27)), 6)
 _SHOOTING_PHI = np.round(np.concatenate([
     [0.522, 0.520], np.linspace(0.5184, 0.5140, 12), [0.5138, 0.5137, 0.5136],
-    [0.5134, 0.5130, 0.5120, 0.5100, 0.5050, 0.5000, 0.4950]]), 6)
+    [0.5134, 0.5130, 0.5120, 0.5100, 0.5050, 0.5000, 0.4950, 0.4900, 0.4850],
+    [0.4800, 0.4700, 0.4600, 0.4500]]), 6)
 
 _STATE_COLORS = {"theta_d": "tab:gray", "theta": "tab:blue", "thetadot": "tab:blue",
                  "q": "tab:green", "qdot": "tab:green"}
@@ -78,8 +84,17 @@ def _save(figure: Any, out_dir: Path | str, stem: str) -> list[Path]:
 # Fig. 5
 # ----------------------------------------------------------------------------
 
-def figure_5() -> tuple[Any, str]:
-    """Build Fig. 5 for the default case E; returns ``(figure, "figure5")``.
+def figure_5(phi_max: float | None = None, stem: str = FIGURE5_STEM) -> tuple[Any, str]:
+    """Build Fig. 5 for case E; returns ``(figure, stem)``.
+
+    Parameters
+    ----------
+    phi_max : float, optional
+        Deflection bound (rad); default ``data/params/E.toml`` (0.515 rad, one
+        touch point).  Below 0.5135 rad the optimum has a boundary arc, shown
+        shaded (``"5-BOUNDARY"`` draws it at 0.5 rad).
+    stem : str
+        File stem returned with the figure.
 
     Raises
     ------
@@ -90,6 +105,8 @@ def figure_5() -> tuple[Any, str]:
     from .lp_check import case_e_lp
 
     params = resolve_parameters("E")
+    if phi_max is not None:
+        params = {**params, "phi_max": float(phi_max)}
     solution = solve_case("E", params)
     if not solution.result.success:
         raise RuntimeError(f"case E did not converge: {solution.result.message}")
@@ -101,8 +118,9 @@ def figure_5() -> tuple[Any, str]:
     phi_max, umax, tf = params["phi_max"], params["umax"], params["tf"]
     tr = solution.trajectory(4001)
     t = tr["t"]
-    (t_b,) = solution.contact_points
-    mu = float(solution.result.parameters[0])
+    contacts = solution.contact_points
+    arcs = solution.boundary_arcs
+    events = sorted(contacts + [t for arc in arcs for t in arc])
     tr_d = unconstrained.trajectory(4001)
     deflection = tr["theta"] - tr["q"]
 
@@ -136,8 +154,12 @@ def figure_5() -> tuple[Any, str]:
     ax_def.plot(t, deflection, color="tab:purple", label=r"$\theta - q$ (case E)")
     for bound in (phi_max, -phi_max):
         ax_def.axhline(bound, color="tab:red", linewidth=0.9, linestyle="--")
-    ax_def.plot([t_b], [phi_max], "o", color="tab:red", markersize=6,
-                label=rf"contact point $t_b$ = {t_b:.4f} s")
+    ax_def.plot(contacts, [phi_max] * len(contacts), "o", color="tab:red", markersize=6,
+                label="contact point" + ("s" if len(contacts) > 1 else "") + " at "
+                + ", ".join(f"{t:.4f}" for t in contacts) + " s")
+    for entry, exit_ in arcs:
+        ax_def.plot([entry, exit_], [phi_max, phi_max], color="tab:red", linewidth=4,
+                    label=f"boundary arc {entry:.4f}-{exit_:.4f} s")
     ax_def.text(0.01, phi_max + 0.02, r"$+\varphi_{max}$", color="tab:red", va="bottom",
                 transform=ax_def.get_yaxis_transform())
     ax_def.text(0.01, -phi_max - 0.02, r"$-\varphi_{max}$", color="tab:red", va="top",
@@ -147,7 +169,7 @@ def figure_5() -> tuple[Any, str]:
     ax_def.set_title(rf"elastic deflection, $|\theta - q| \leq \varphi_{{max}}$ = {phi_max:g} rad",
                      loc="left", fontsize="medium")
 
-    window = (t_b - 0.02, t_b + 0.02)
+    window = (events[0] - 0.02, events[-1] + 0.02)
     fine = np.linspace(*window, 2001)
     y_fine = solution.result.sol(fine)
     y_d = unconstrained.result.sol(fine)
@@ -162,7 +184,7 @@ def figure_5() -> tuple[Any, str]:
                  color="black", markersize=3.5,
                  label=f"LP, N = {lp.n_intervals} (every 4th grid point)")
     ax_zoom.axhline(0.0, color="tab:red", linewidth=0.9, linestyle="--")
-    ax_zoom.plot([t_b], [0.0], "o", color="tab:red", markersize=6)
+    ax_zoom.plot(contacts, [0.0] * len(contacts), "o", color="tab:red", markersize=6)
     ax_zoom.set_xlim(*window)
     ax_zoom.set_ylim(-8.0, 4.5)
     ax_zoom.set_ylabel(r"$\theta - q - \varphi_{max}$ [mrad]")
@@ -179,7 +201,8 @@ def figure_5() -> tuple[Any, str]:
         ax_adj.plot(t, scale * tr[key], color=color, linewidth=width, label=label)
     ax_adj.axhline(0.0, color="black", linewidth=0.5)
     ax_adj.set_ylabel("adjoints")
-    ax_adj.set_title(rf"adjoints; jump at $t_b$ with $\mu$ = {mu:.4f}", loc="left",
+    jumps = ", ".join(f"{m:.4g}" for m in solution.result.parameters)
+    ax_adj.set_title(rf"adjoints; jumps (contacts, entry, exit) $\mu$ = {jumps}", loc="left",
                      fontsize="medium")
 
     ax_sigma.plot(t, tr["sigma"], color="tab:purple",
@@ -195,7 +218,10 @@ def figure_5() -> tuple[Any, str]:
         for switch in solution.switching_times:
             if ax is not ax_zoom:
                 ax.axvline(switch, color="0.6", linestyle="--", linewidth=0.7)
-        ax.axvline(t_b, color="tab:red", linestyle=":", linewidth=1.0)
+        for event in contacts:
+            ax.axvline(event, color="tab:red", linestyle=":", linewidth=1.0)
+        for entry, exit_ in arcs:
+            ax.axvspan(entry, exit_, color="tab:red", alpha=0.12, linewidth=0)
         ax.grid(True, alpha=0.3)
         ax.set_xlabel("t [s]")
         if ax is not ax_zoom:
@@ -211,9 +237,9 @@ def figure_5() -> tuple[Any, str]:
         f"M = {p['M']:g} kg m$^2$, $K_J$ = {p['KJ']:g} N m/rad, B = {p['B']:g} kg m$^2$, "
         f"$K_P$ = {p['KP']:g} N m/rad, $K_D$ = {p['KD']:g} N m s/rad, "
         rf"$\dot\theta_{{max}}$ = {umax:g} rad/s, $t_f$ = {tf:g} s; "
-        "switches dashed, contact point dotted (red)",
+        "switches dashed, contact points dotted (red), boundary arcs shaded",
         fontsize="medium")
-    return figure, FIGURE5_STEM
+    return figure, stem
 
 
 def make_figure_5(out_dir: Path | str) -> list[Path]:
@@ -230,6 +256,13 @@ def make_figure_5(out_dir: Path | str) -> list[Path]:
         The two files; existing ones are replaced, each atomically.
     """
     figure, stem = figure_5()
+    return _save(figure, out_dir, stem)
+
+
+def make_figure_5_boundary(out_dir: Path | str) -> list[Path]:
+    """Fig. 5 at ``phi_max = 0.5`` rad (boundary arc plus touch point); saves
+    ``figure5_boundary.png`` and ``.pdf`` (see :func:`make_figure_5`)."""
+    figure, stem = figure_5(BOUNDARY_PHI, BOUNDARY_STEM)
     return _save(figure, out_dir, stem)
 
 
@@ -266,7 +299,8 @@ def sweep_data(lp_phi: Sequence[float] = tuple(_LP_PHI),
     dict
         ``lp_phi``, ``lp_value``, ``lp_regime`` (arrays over ``lp_phi``);
         ``shooting_phi``, ``shooting_value`` (NaN when refused),
-        ``shooting_status`` (status names), ``shooting_contacts``;
+        ``shooting_status`` (status names), ``shooting_contacts``,
+        ``shooting_boundary_arcs`` (counts, 0 when refused);
         ``peak`` (unconstrained peak deflection, rad), ``case_d`` (its
         optimum), ``params`` (case-E defaults).
     """
@@ -292,6 +326,7 @@ def sweep_data(lp_phi: Sequence[float] = tuple(_LP_PHI),
         lp_regime.append(_lp_regime(lp) if lp.success else "failed")
         bar.update(lp.success, f"LP phi_max={phi:.5f} {lp_regime[-1]}")
     sh_value, sh_status, sh_contacts = np.full(shooting_phi.size, np.nan), [], []
+    sh_arcs = []
     for i, phi in enumerate(shooting_phi):
         solution = solve_case("E", {**params, "phi_max": float(phi)})
         ok = solution.result.success
@@ -299,11 +334,13 @@ def sweep_data(lp_phi: Sequence[float] = tuple(_LP_PHI),
             sh_value[i] = solution.objective
         sh_status.append(solution.result.status_name)
         sh_contacts.append(len(solution.contact_points) if ok else 0)
+        sh_arcs.append(len(solution.boundary_arcs) if ok else 0)
         bar.update(ok, f"shooting phi_max={phi:.5f} {sh_status[-1]}")
     bar.close()
     return {"lp_phi": lp_phi, "lp_value": lp_value, "lp_regime": np.array(lp_regime),
             "shooting_phi": shooting_phi, "shooting_value": sh_value,
             "shooting_status": np.array(sh_status), "shooting_contacts": np.array(sh_contacts),
+            "shooting_boundary_arcs": np.array(sh_arcs),
             "peak": peak, "case_d": unconstrained.objective, "params": params, "n_lp": n_lp}
 
 
@@ -347,6 +384,8 @@ def phi_sweep(data: dict[str, Any] | None = None, progress: bool = True) -> tupl
     sh_phi, sh_value = data["shooting_phi"], data["shooting_value"]
     solved = np.isfinite(sh_value)
     refused = ~solved
+    on_arc = solved & (data["shooting_boundary_arcs"] > 0)
+    touch = solved & ~on_arc
     spans = _regime_spans(lp_phi, data["lp_regime"])
 
     figure = _canvas_figure(figsize=(12.0, 9.0))
@@ -380,8 +419,12 @@ def phi_sweep(data: dict[str, Any] | None = None, progress: bool = True) -> tupl
                    label=f"case D optimum {data['case_d']:.6f}")
         ax.plot(lp_phi, lp_value, "-", color="black", linewidth=1.2, marker=".", markersize=4,
                 label=f"LP, N = {data['n_lp']}")
-        ax.plot(sh_phi[solved], sh_value[solved], "o", color="tab:blue", markersize=6.5,
-                markerfacecolor="none", markeredgewidth=1.5, label="shooting, converged")
+        ax.plot(sh_phi[touch], sh_value[touch], "o", color="tab:blue", markersize=6.5,
+                markerfacecolor="none", markeredgewidth=1.5,
+                label="shooting, converged (touch points)")
+        ax.plot(sh_phi[on_arc], sh_value[on_arc], "s", color="tab:purple", markersize=6.5,
+                markerfacecolor="none", markeredgewidth=1.5,
+                label="shooting, converged (boundary arc + touch point)")
         if refused.any():
             lp_at = np.interp(sh_phi[refused], np.sort(lp_phi), lp_value[np.argsort(lp_phi)])
             ax.plot(sh_phi[refused], lp_at, "x", color="tab:red", markersize=7,
@@ -412,8 +455,8 @@ def phi_sweep(data: dict[str, Any] | None = None, progress: bool = True) -> tupl
     figure.suptitle(
         "Case E: optimal link speed vs deflection limit (default parameters, "
         rf"$\omega$ = {omega:g} rad/s, $\dot\theta_{{max}}$ = {umax:g} rad/s, "
-        f"$t_f$ = {p['tf']:g} s)\nshooting where one touch point (plus, just above its end, "
-        "a short reverse pulse) is optimal; the LP also where a boundary arc is",
+        f"$t_f$ = {p['tf']:g} s)\nshooting with touch points and with a boundary arc "
+        "down to where its entry degenerates (0.4838 rad); the LP over the whole range",
         fontsize="medium")
     return figure, SWEEP_STEM
 
@@ -438,4 +481,5 @@ def make_phi_sweep(out_dir: Path | str, progress: bool = True) -> list[Path]:
 
 
 #: Figure keys of case E (as normalised by :func:`canonical_systems.figures.make_figure`).
-FIGURES_E = {"5": make_figure_5, "5-SWEEP": make_phi_sweep}
+FIGURES_E = {"5": make_figure_5, "5-BOUNDARY": make_figure_5_boundary,
+             "5-SWEEP": make_phi_sweep}

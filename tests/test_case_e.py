@@ -43,10 +43,15 @@ decreases from the unconstrained peak deflection 0.518411 rad:
   length at about 0.51357 rad.  It ends near 0.8417 s and grows as
   ``phi_max`` decreases (0.832-0.8415 s at 0.51 rad, 0.8205-0.8415 s at
   0.50 rad), followed by the touch point near 0.8434 s whose multiplier stays
-  at 8.82.  Shooting refuses all of these with ``STRUCTURE_VIOLATED``.
+  at 8.82.  Shooting follows the touch points down to 0.513524 rad, where the
+  deflection reaches the bound a third time between the same two switches,
+  inserts a boundary arc there (docs/deflection.md) and follows it down to
+  0.48384 rad (section (d) below).
 
-Runtime 10-16 s with a warm numba cache (two CPUs), most of it in the shooting
-solves (five in-process, one ``shooting solve E`` subprocess, and the figures).
+Runtime about 40 s with a warm numba cache (two CPUs), most of it in the
+shooting solves (eight in-process, 4-9 s each below the touch-point regime
+because each continues from the unconstrained peak; two ``shooting solve E``
+subprocesses; the figures).
 """
 
 from __future__ import annotations
@@ -64,7 +69,8 @@ from canonical_systems.cases import solve_case
 from canonical_systems.linear_models import hamiltonian, linear_model
 from canonical_systems.lp_check import case_e_lp, deflection_gradient, solve_deflection_lp
 from canonical_systems.parameters import resolve_parameters
-from shooting import Status
+from canonical_systems.bang_bang import boundary_multiplier
+from shooting import Status, solve
 
 #: Touch-point regime values tested against the LP (rad).
 TOUCH_PHI = (0.515, 0.5165)
@@ -269,27 +275,153 @@ def test_bound_above_the_peak_gives_case_d():
 
 
 # ----------------------------------------------------------------------------
-# (d) below the regime: refused, and the LP shows why
+# (d) below the touch-point regime: a boundary arc (docs/deflection.md)
 # ----------------------------------------------------------------------------
+#
+# Measured (shooting; LP at N = 4000, h = 0.25 ms):
+#
+# ========  ============  ==========  ===================  ==================  ========
+# phi_max   J shooting    LP - J (r)  arc (shooting)       LP active cluster   nu_entry
+# ========  ============  ==========  ===================  ==================  ========
+# 0.513     6.1327449535  +7.7e-08    0.839560-0.841463    0.84000-0.84125     5.7e-3
+# 0.51      6.1030063878  +3.7e-07    0.831801-0.841304    0.83200-0.84125     4.1e-4
+# 0.505     6.0529893086  +3.9e-07    0.825023-0.841307    0.82525-0.84125     2.4e-5
+# 0.50      6.0029602868  +3.9e-07    0.820097-0.841308    0.82050-0.84125     2.8e-6
+# 0.49      5.9029011445  +3.9e-07    0.812327-0.841308    0.81300-0.84125     8.7e-8
+# ========  ============  ==========  ===================  ==================  ========
+#
+# The LP lies above shooting by O(h^2) (+1.3e-7 at N = 8000, +1.9e-9 at
+# N = 32000 for 0.51 rad: imposing the bound at grid points only is a
+# relaxation).  The exit agrees to 0.2 grid steps, the entry to 0.8-2.7 grid
+# steps: as phi_max decreases, the entry jump nu_entry and the arc multiplier
+# eta at the entry vanish, so the LP optimum is nearly flat in where the
+# bound starts to be active.
 
-def test_below_the_regime_is_refused_and_the_lp_has_a_boundary_arc():
-    e = shooting_e(0.51)
+#: Boundary-arc regime values tested against the LP (rad).
+BOUNDARY_PHI = (0.51, 0.49)
+#: Entry time vs the LP's first active grid point, in LP grid steps (measured <= 2.7).
+ENTRY_STEPS = 4
+#: Exit time vs the LP's last active grid point, in LP grid steps (measured <= 0.25).
+EXIT_STEPS = 1
+
+
+def arc_multiplier_mass(solution) -> float:
+    """``nu_entry + nu_exit + int eta dt`` of the (only) boundary arc: its
+    share of ``d qdot(tf) / d phi_max``."""
+    (k,) = solution.structure.boundary_arcs
+    t1, t2 = solution.result.times[k], solution.result.times[k + 1]
+    nodes, weights = np.polynomial.legendre.leggauss(64)
+    t = 0.5 * (t2 - t1) * nodes + 0.5 * (t1 + t2)
+    lam = solution.result.sol(t)[solution.model.n_states:]
+    eta = boundary_multiplier(solution.model, deflection_gradient(solution.model), 1, lam)
+    rank = sum(1 for kind in solution.structure.kinds[:k - 1] if kind != 0)
+    nu_entry, nu_exit = solution.result.parameters[rank:rank + 2]
+    return float(nu_entry + nu_exit + 0.5 * (t2 - t1) * weights @ eta)
+
+
+@pytest.mark.parametrize("phi_max", BOUNDARY_PHI)
+def test_boundary_arc_matches_lp(phi_max):
+    solution, lp = shooting_e(phi_max), lp_e(phi_max)
+    assert solution.result.success, solution.result.message
+    assert solution.check.ok and solution.check.boundary_control < 1.0
+    ((entry, exit_),) = solution.boundary_arcs
+    assert len(solution.contact_points) == 1 and solution.contact_points[0] > exit_
+    # Both neighbours of the arc are -umax (sigma' jumps by -+nu g^T A b at
+    # the junctions; docs/deflection.md).
+    (k,) = solution.structure.boundary_arcs
+    assert solution.structure.signs[k - 1] == solution.structure.signs[k + 1] == -1
+    assert lp.value == pytest.approx(solution.objective, rel=OBJECTIVE_RTOL)
+    arc_cluster, touch_cluster = lp.contacts()
+    h = lp.t[1]
+    assert abs(arc_cluster[0] - entry) <= ENTRY_STEPS * h
+    assert abs(arc_cluster[1] - exit_) <= EXIT_STEPS * h
+    # The LP's interior control (|u| < umax on many grid steps) ends at the exit.
+    lp_arcs = lp.interior_control()
+    assert abs(lp_arcs[-1][1] - exit_) <= EXIT_STEPS * h
+    assert abs(lp_arcs[0][0] - entry) <= ENTRY_STEPS * h
+    # Multipliers: the LP's row marginals on the arc add up to the arc's
+    # share of dJ/dphi_max (measured 1.0 %), those at the touch point to mu.
+    assert arc_cluster[2] == pytest.approx(arc_multiplier_mass(solution), rel=MU_RTOL)
+    assert touch_cluster[2] == pytest.approx(solution.result.parameters[-1], rel=MU_RTOL)
+
+
+def test_boundary_arc_necessary_conditions_on_the_dense_solution():
+    phi_max = BOUNDARY_PHI[0]
+    solution = shooting_e(phi_max)
+    model, sol, n = solution.model, solution.result.sol, solution.model.n_states
+    g = deflection_gradient(model)
+    A, b = model.A, model.b
+    (k,) = solution.structure.boundary_arcs
+    t1, t2 = solution.result.times[k], solution.result.times[k + 1]
+    t = np.linspace(t1, t2, 2001)[1:-1]
+    y = sol(t)
+    x, lam = y[:n], y[n:]
+    lam_scale = np.max(np.abs(sol(np.linspace(0.0, 1.0, 2001))[n:]))
+    # On the arc: S = S' = 0, sigma = sigma' = 0, |u_b| < umax, eta >= 0.
+    assert np.max(np.abs(g @ x - phi_max)) < CONDITION_ATOL
+    assert np.max(np.abs(g @ A @ x)) < CONDITION_ATOL
+    assert np.max(np.abs(b @ lam)) < 1e-9 * lam_scale
+    assert np.max(np.abs((A @ b) @ lam)) < 1e-6 * lam_scale
+    u_b = solution.control(t)
+    assert np.all(np.abs(u_b) < solution.params["umax"])
+    assert np.all(boundary_multiplier(model, g, 1, lam) > 0.0)
+    # Junctions: x continuous, lam jumps by nu g (s = +1), H continuous.
+    rank = sum(1 for kind in solution.structure.kinds[:k - 1] if kind != 0)
+    for point, nu in zip((t1, t2), solution.result.parameters[rank:rank + 2]):
+        left, right = sol(point, side="left"), sol(point, side="right")
+        assert nu >= 0.0
+        np.testing.assert_allclose(right[:n], left[:n], rtol=0, atol=CONDITION_ATOL)
+        np.testing.assert_allclose(right[n:] - left[n:], nu * g, rtol=0,
+                                   atol=1e-8 * lam_scale)
+        u_left, u_right = solution.control(np.array([point - 1e-9, point + 1e-9]))
+        H_left = left[n:] @ (A @ left[:n] + b * u_left)
+        H_right = right[n:] @ (A @ right[:n] + b * u_right)
+        assert H_right == pytest.approx(H_left, abs=1e-8 * lam_scale)
+    assert solution.check.hamiltonian_spread < 1e-8
+
+
+def test_multipliers_are_the_sensitivity_of_the_optimum():
+    """dJ/dphi_max by central differences of re-solved MPBVPs (same structure,
+    warm start) equals the sum of all multipliers: the contact mu, the entry
+    and exit jumps and int eta dt (the sign conditions of docs/deflection.md
+    make every one of them >= 0)."""
+    from canonical_systems.bang_bang import DeflectionConstraint, bang_bang_problem
+    from canonical_systems.structure import shooting_method
+
+    phi_max = BOUNDARY_PHI[0]
+    solution = shooting_e(phi_max)
+    model, result = solution.model, solution.result
+    g = deflection_gradient(model)
+    values = []
+    delta = 1e-5
+    for phi in (phi_max + delta, phi_max - delta):
+        problem = bang_bang_problem(model, solution.params["umax"], solution.params["tf"],
+                                    solution.structure, result.times,
+                                    DeflectionConstraint(g, phi),
+                                    state_guess=lambda t, arc: result.sol(t),
+                                    mu_guess=result.parameters)
+        solved = solve(problem, shooting_method(model, result.times))
+        assert solved.success, solved.message
+        values.append(float(solved.sol(solved.final_time)[model.n_states - 1]))
+    slope = (values[0] - values[1]) / (2 * delta)
+    total = arc_multiplier_mass(solution) + float(result.parameters[-1])
+    # Truncation O(delta^2) and the Newton tolerance (1e-9 / (2 delta) = 5e-5
+    # absolute on a slope of 10, in the worst case) allow 5e-6 relative;
+    # measured 2e-8 (9.9960111 both).
+    assert slope == pytest.approx(total, rel=5e-6)
+
+
+def test_continuation_stops_where_the_entry_degenerates():
+    """Below about 0.4838 rad the entry jump and eta at the entry vanish
+    together (nu_entry = 8.7e-8 at 0.49 rad); Newton then fails, and the
+    result is refused, never reported as success."""
+    e = shooting_e(0.45)
     assert not e.result.success
     assert e.result.status == Status.STRUCTURE_VIOLATED
-    assert "STRUCTURE_VIOLATED" in e.result.message
-    assert "boundary arc" in e.result.message
-    lp = lp_e(0.51)
-    # An interval of interior control (|u| < umax) many grid steps long, along
-    # which the bound is active at every grid point: a boundary arc.  (A
-    # touch-point structure has at most one fractional u_k per active row.)
-    arcs = lp.interior_control()
-    assert arcs, "LP optimum is bang-bang"
-    entry, exit_ = max(arcs, key=lambda arc: arc[1] - arc[0])
-    assert exit_ - entry > 5e-3                     # measured 0.83225 .. 0.8415 s
-    on_arc = (lp.t >= entry) & (lp.t < exit_)
-    assert np.all(np.abs(lp.deflection[on_arc]) >= 0.51 - 1e-7)
-    # The touch-point family's value at its last phi is no answer for 0.51.
-    assert lp.value < e.objective - 0.01
+    assert "boundary arc inserted" in " ".join(e.structure_changes)
+    reached = float(e.result.message.split("down to phi_max = ")[1].split()[0])
+    assert 0.48 < reached < 0.49                   # measured 0.4838438 rad
+    assert e.check is None
 
 
 # ----------------------------------------------------------------------------
@@ -305,6 +437,19 @@ def test_cli_solve_e_json():
     assert len(summary["contact_points"]) == 1 and summary["boundary_arcs"] == []
     assert summary["contact_points"][0] == pytest.approx(0.846682887, abs=1e-8)
     assert summary["objective"] == pytest.approx(lp_e(0.515).value, rel=OBJECTIVE_RTOL)
+
+
+def test_cli_solve_e_in_the_boundary_arc_regime():
+    run = subprocess.run([sys.executable, "-m", "shooting", "solve", "E", "--set",
+                          "phi_max=0.5", "--json"], capture_output=True, text=True, timeout=300)
+    assert run.returncode == 0, run.stderr
+    summary = json.loads(run.stdout)
+    assert summary["success"] is True
+    ((entry, exit_),) = summary["boundary_arcs"]
+    assert entry == pytest.approx(0.820097, abs=1e-6)   # LP (N = 4000): 0.8205 .. 0.84125
+    assert exit_ == pytest.approx(0.841308, abs=1e-6)
+    assert len(summary["contact_points"]) == 1
+    assert summary["objective"] == pytest.approx(6.0029602868, rel=1e-9)
 
 
 # ----------------------------------------------------------------------------
@@ -404,12 +549,16 @@ def test_make_figure_5_writes_png_and_pdf(tmp_path):
 def test_phi_sweep_data_classifies_the_regimes(tmp_path):
     from canonical_systems.figures_e import _save, phi_sweep, sweep_data
 
-    data = sweep_data(lp_phi=(0.52, 0.515, 0.51), shooting_phi=(0.515, 0.51), n_lp=1000,
-                      progress=False)
+    # (The refusal below 0.4838 rad is tested above; a third solve here
+    # would cost 8 s.)
+    data = sweep_data(lp_phi=(0.52, 0.515, 0.51), shooting_phi=(0.515, 0.51),
+                      n_lp=1000, progress=False)
     assert list(data["lp_regime"]) == ["free", "touch", "boundary"]
-    assert list(data["shooting_status"]) == ["CONVERGED", "STRUCTURE_VIOLATED"]
+    assert list(data["shooting_status"]) == ["CONVERGED", "CONVERGED"]
+    assert list(data["shooting_boundary_arcs"]) == [0, 1]
+    # LP at N = 1000 vs shooting: O(h^2), measured 5e-6 relative at 0.515 rad.
     assert data["shooting_value"][0] == pytest.approx(data["lp_value"][1], rel=1e-5)
-    assert np.isnan(data["shooting_value"][1])
+    assert data["shooting_value"][1] == pytest.approx(data["lp_value"][2], rel=1e-5)
     assert 0.5184 < data["peak"] < 0.5185
     figure, stem = phi_sweep(data)
     paths = _save(figure, tmp_path, stem)

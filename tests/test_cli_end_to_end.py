@@ -165,7 +165,7 @@ def test_figure_writes_png_and_pdf(capsys, tmp_path, number):
 
 @pytest.mark.parametrize(
     ("number", "named"),
-    [("99", "unknown figure '99'; known figures: 3, 4, 6, 5, 5-SWEEP, 7, 8, 9, 10, 11, A1"),
+    [("99", "unknown figure '99'; known figures: 3, 4, 6, 5, 5-BOUNDARY, 5-SWEEP, 7, 8, 9, 10, 11, A1"),
      ("1", "photograph")],
 )
 def test_figure_that_is_not_computed_exits_2(capsys, tmp_path, number, named):

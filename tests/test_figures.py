@@ -80,7 +80,7 @@ def test_figures_are_replaced_atomically(figure_files):
 
 @pytest.mark.parametrize(
     ("number", "named"),
-    [("99", "unknown figure '99'; known figures: 3, 4, 6, 5, 5-SWEEP, 7, 8, 9, 10, 11, A1"),
+    [("99", "unknown figure '99'; known figures: 3, 4, 6, 5, 5-BOUNDARY, 5-SWEEP, 7, 8, 9, 10, 11, A1"),
      ("", "unknown figure ''"),
      ("12", "unknown figure '12'"),
      ("2", "not a computed result")],
