@@ -50,8 +50,9 @@ from .structure import missing_switches, shooting_method
 
 #: d(theta - q)/dx for the states [theta_d, theta, thetadot, q, qdot].
 DEFLECTION_GRADIENT = np.array([0.0, 1.0, 0.0, -1.0, 0.0])
-#: Structure repairs (contacts or switches inserted) before giving up.
-MAX_REPAIRS = 6
+#: Structure repairs (contacts, boundary arcs or switches inserted) before
+#: giving up (the defaults need 5 down to 0.4838 rad).
+MAX_REPAIRS = 8
 #: Continuation runs (repairs and back-offs together) before giving up.
 MAX_ATTEMPTS = 40
 #: A rejected step longer than this (relative to phi) is refined before repairing.
@@ -286,7 +287,8 @@ def solve_deflection_case(params: Mapping[str, Any], unconstrained,
                 model, umax, structure, last, DeflectionConstraint(DEFLECTION_GRADIENT, phi_max)
             ), steps, tuple(changes)
         if not rejected:
-            why = f"Newton failed below it: {run.message}"
+            why = f"Newton failed below it: {run.message}" + _singular_approach(
+                model, last_structure, last)
             return (_structure_change(last, last_phi, phi_max, why), last_structure, None, steps,
                     tuple(changes))
         value, failed, check = rejected[-1]
@@ -332,6 +334,35 @@ def solve_deflection_case(params: Mapping[str, Any], unconstrained,
     return (_structure_change(last, last_phi, phi_max,
                               f"more than {MAX_REPAIRS} structure repairs"),
             last_structure, None, steps, tuple(changes))
+
+
+#: A bang arc whose switching function stays below this fraction of its
+#: largest value is reported as turning singular.
+SINGULAR_RATIO = 1e-6
+
+
+def _singular_approach(model: LinearModel, structure: BangBangStructure,
+                       result: sh.SolveResult, n_points: int = 2001) -> str:
+    """Why a structure with boundary arcs stops: the bang arc before an
+    entry whose switching function has (nearly) vanished.
+
+    Returns a sentence for the message, or "" when no such arc exists.
+    With ``sigma`` identically zero on an arc the maximum principle does
+    not fix the control there (singular arc; the LP then shows fractional
+    controls and contacts with vanishing multipliers): the structure is
+    degenerating, not a numerical accident.
+    """
+    n = model.n_states
+    times = result.times
+    scale = np.max(np.abs(model.b @ result.sol(np.linspace(times[0], times[-1], n_points))[n:]))
+    for k in structure.boundary_arcs:
+        t = np.linspace(times[k - 1], times[k], 201)[1:-1]
+        ratio = float(np.max(np.abs(model.b @ result.sol(t)[n:]))) / scale
+        if ratio < SINGULAR_RATIO:
+            return (f"; on the arc [{times[k - 1]:.6g}, {times[k]:.6g}] s before the entry "
+                    f"into the boundary arc max|sigma| is {ratio:.1e} of its largest value: "
+                    f"the arc is turning singular (the control there is no longer unique)")
+    return ""
 
 
 def _dense_guess(result: sh.SolveResult) -> sh.problem.StateGuess:

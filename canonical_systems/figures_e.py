@@ -7,6 +7,9 @@
   bound and the contact point marked, beside the unconstrained (case D)
   deflection; a zoom on the contact point shows the LP oracle's grid
   solution (:mod:`.lp_check`, N = 4000) on top of the shooting solution.
+  :func:`make_figure_5_boundary` draws the same at ``phi_max = 0.5`` rad,
+  where the optimum has a boundary arc (shaded) before the touch point
+  (``shooting figure 5-BOUNDARY``).
 * :func:`make_phi_sweep` -- the optimum ``qdot(tf)`` against ``phi_max``
   from above the unconstrained peak deflection down into the boundary-arc
   regime: the LP over the whole range, the shooting values (marked: touch

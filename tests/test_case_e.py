@@ -413,12 +413,17 @@ def test_multipliers_are_the_sensitivity_of_the_optimum():
 
 def test_continuation_stops_where_the_entry_degenerates():
     """Below about 0.4838 rad the entry jump and eta at the entry vanish
-    together (nu_entry = 8.7e-8 at 0.49 rad); Newton then fails, and the
-    result is refused, never reported as success."""
+    together (nu_entry = 8.7e-8 at 0.49 rad, 1.4e-8 at 0.4839 rad) and the
+    switching function on the -umax pulse before the entry vanishes (max
+    |sigma| 6e-9 of its largest value): that arc turns singular, the
+    control there is no longer unique (the LP at 0.47 rad has fractional
+    controls and contacts with multipliers ~1e-9 there).  Newton fails;
+    the result is refused, never reported as success."""
     e = shooting_e(0.45)
     assert not e.result.success
     assert e.result.status == Status.STRUCTURE_VIOLATED
     assert "boundary arc inserted" in " ".join(e.structure_changes)
+    assert "turning singular" in e.result.message
     reached = float(e.result.message.split("down to phi_max = ")[1].split()[0])
     assert 0.48 < reached < 0.49                   # measured 0.4838438 rad
     assert e.check is None
