@@ -336,33 +336,37 @@ def solve_deflection_case(params: Mapping[str, Any], unconstrained,
             last_structure, None, steps, tuple(changes))
 
 
-#: A bang arc whose switching function stays below this fraction of its
-#: largest value is reported as turning singular.
+#: Switching function before the first boundary arc below this fraction of
+#: its largest value: the control there is reported as no longer unique.
 SINGULAR_RATIO = 1e-6
 
 
 def _singular_approach(model: LinearModel, structure: BangBangStructure,
-                       result: sh.SolveResult, n_points: int = 2001) -> str:
-    """Why a structure with boundary arcs stops: the bang arc before an
-    entry whose switching function has (nearly) vanished.
+                       result: sh.SolveResult, n_points: int = 4001) -> str:
+    """Why a structure with a boundary arc stops: the switching function
+    vanishing before its entry.
 
-    Returns a sentence for the message, or "" when no such arc exists.
-    With ``sigma`` identically zero on an arc the maximum principle does
-    not fix the control there (singular arc; the LP then shows fractional
-    controls and contacts with vanishing multipliers): the structure is
-    degenerating, not a numerical accident.
+    Returns a sentence for the message, or "" when it does not.  For this
+    controllable linear system ``sigma = b^T lam = 0`` on an interval forces
+    ``lam = 0`` there, and with no jumps before the entry on all of
+    ``[0, t_entry]``: the control before the entry then no longer affects the
+    optimum to first order (non-unique early arcs; the LP at 0.47 rad shows
+    fractional controls and contacts with multipliers ~1e-9 there).  The
+    structure is degenerating, not failing by a numerical accident.
     """
+    if not structure.boundary_arcs:
+        return ""
     n = model.n_states
     times = result.times
-    scale = np.max(np.abs(model.b @ result.sol(np.linspace(times[0], times[-1], n_points))[n:]))
-    for k in structure.boundary_arcs:
-        t = np.linspace(times[k - 1], times[k], 201)[1:-1]
-        ratio = float(np.max(np.abs(model.b @ result.sol(t)[n:]))) / scale
-        if ratio < SINGULAR_RATIO:
-            return (f"; on the arc [{times[k - 1]:.6g}, {times[k]:.6g}] s before the entry "
-                    f"into the boundary arc max|sigma| is {ratio:.1e} of its largest value: "
-                    f"the arc is turning singular (the control there is no longer unique)")
-    return ""
+    t = np.linspace(times[0], times[-1], n_points)
+    sigma = np.abs(model.b @ result.sol(t)[n:])
+    entry = times[structure.boundary_arcs[0]]
+    ratio = float(np.max(sigma[t < entry]) / np.max(sigma))
+    if ratio >= SINGULAR_RATIO:
+        return ""
+    return (f"; before the entry into the boundary arc at {entry:.6g} s max|sigma| is "
+            f"{ratio:.1e} of its largest value: the adjoints vanish there and the control "
+            f"before the entry is no longer determined (non-unique early arcs)")
 
 
 def _dense_guess(result: sh.SolveResult) -> sh.problem.StateGuess:

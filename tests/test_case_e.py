@@ -48,10 +48,10 @@ decreases from the unconstrained peak deflection 0.518411 rad:
   inserts a boundary arc there (docs/deflection.md) and follows it down to
   0.48384 rad (section (d) below).
 
-Runtime about 40 s with a warm numba cache (two CPUs), most of it in the
-shooting solves (eight in-process, 4-9 s each below the touch-point regime
-because each continues from the unconstrained peak; two ``shooting solve E``
-subprocesses; the figures).
+Runtime about 40 s with a warm numba cache (two CPUs shared with other jobs,
+load about 3), most of it in the shooting solves (in-process ones take 2-8 s
+each below the touch-point regime, since each continues down from the
+unconstrained peak; two ``shooting solve E`` subprocesses; the figures).
 """
 
 from __future__ import annotations
@@ -413,17 +413,19 @@ def test_multipliers_are_the_sensitivity_of_the_optimum():
 
 def test_continuation_stops_where_the_entry_degenerates():
     """Below about 0.4838 rad the entry jump and eta at the entry vanish
-    together (nu_entry = 8.7e-8 at 0.49 rad, 1.4e-8 at 0.4839 rad) and the
-    switching function on the -umax pulse before the entry vanishes (max
-    |sigma| 6e-9 of its largest value): that arc turns singular, the
-    control there is no longer unique (the LP at 0.47 rad has fractional
-    controls and contacts with multipliers ~1e-9 there).  Newton fails;
-    the result is refused, never reported as success."""
+    together with all adjoints before the entry (max |lam| on [0, t_entry]
+    relative to its largest value: 4e-3, 1e-5, 2e-7, 3e-8 at 0.51, 0.50,
+    0.49, 0.4839 rad).  For this controllable system sigma = 0 on an
+    interval means lam = 0 there: the control before the entry no longer
+    affects the optimum (non-unique early arcs, benchmarks.md section 5;
+    the LP at 0.47 rad has fractional controls and contacts with
+    multipliers ~1e-9 there).  Newton fails; the result is refused, never
+    reported as success, and the message says why."""
     e = shooting_e(0.45)
     assert not e.result.success
     assert e.result.status == Status.STRUCTURE_VIOLATED
     assert "boundary arc inserted" in " ".join(e.structure_changes)
-    assert "turning singular" in e.result.message
+    assert "non-unique early arcs" in e.result.message
     reached = float(e.result.message.split("down to phi_max = ")[1].split()[0])
     assert 0.48 < reached < 0.49                   # measured 0.4838438 rad
     assert e.check is None
@@ -549,6 +551,21 @@ def test_make_figure_5_writes_png_and_pdf(tmp_path):
     assert paths[0].read_bytes()[:8] == PNG_SIGNATURE
     assert paths[1].read_bytes()[:5] == b"%PDF-"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["figure5.pdf", "figure5.png"]
+
+
+def test_figure_5_boundary_marks_the_boundary_arc(tmp_path):
+    """``shooting figure 5-BOUNDARY``: Fig. 5 at 0.5 rad (one build: 5 s)."""
+    from canonical_systems.figures_e import (BOUNDARY_PHI, BOUNDARY_STEM, FIGURES_E, _save,
+                                             figure_5, make_figure_5_boundary)
+
+    assert FIGURES_E["5-BOUNDARY"] is make_figure_5_boundary
+    figure, stem = figure_5(BOUNDARY_PHI, BOUNDARY_STEM)
+    labels = [text.get_text() for ax in figure.axes for text in ax.get_legend().get_texts()]
+    assert any(label.startswith("boundary arc 0.8201-0.8413 s") for label in labels)
+    paths = _save(figure, tmp_path, stem)
+    assert [p.name for p in paths] == ["figure5_boundary.png", "figure5_boundary.pdf"]
+    assert paths[0].read_bytes()[:8] == PNG_SIGNATURE
+    assert paths[1].read_bytes()[:5] == b"%PDF-"
 
 
 def test_phi_sweep_data_classifies_the_regimes(tmp_path):
