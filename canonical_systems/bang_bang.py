@@ -315,8 +315,8 @@ class PontryaginCheck:
     hamiltonian_spread : float
         ``(max H - min H) / max(|H|, sum_i |lam_i f_i|)`` over the grid (H is
         constant for an autonomous problem, jumps included; its terms, not H,
-        set the scale of rounding and interpolation errors: on the boundary
-        arcs of case E they are 4e3 times ``|H|``).
+        set the scale of rounding and interpolation errors: in case E with a
+        boundary arc they are 4e3 times ``|H|``).
     max_violation : float
         ``max(|g^T x| - phi_max)`` (rad), or 0 without constraint.
     boundary_control : float
