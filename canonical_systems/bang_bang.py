@@ -24,8 +24,13 @@ from shooting.linear_arcs import expm_balanced as expm
 from shooting.linear_arcs import matrix_powers
 
 from .bang_bang_kernels import canonical_boundary, canonical_interior, canonical_rhs
-from .boundary_arc_kernels import ENTRY, EXIT, boundary_arc_interior, boundary_arc_rhs
 from .linear_models import LinearModel
+
+#: ``|kind|`` of an entry into a boundary arc (``kind = ENTRY * s``); the
+#: kernels of :mod:`.boundary_arc_kernels` read the same codes.
+ENTRY = 2
+#: ``|kind|`` of an exit from a boundary arc (``kind = EXIT * s``).
+EXIT = 3
 
 
 @dataclass(frozen=True)
@@ -244,10 +249,13 @@ def bang_bang_problem(model: LinearModel, umax: float, tf: float,
     guess_y = exact_guess(model, umax, times, structure) if state_guess is None else state_guess
     n = model.n_states
     names = tuple(model.state_names) + tuple(f"lambda{i + 1}" for i in range(n))
-    # The boundary-arc kernels are a superset; the plain ones keep cases A-D
-    # (and E without boundary arcs) on their small compiled call graph.
-    rhs, interior = ((boundary_arc_rhs, boundary_arc_interior) if structure.boundary_arcs
-                     else (canonical_rhs, canonical_interior))
+    rhs, interior = canonical_rhs, canonical_interior
+    if structure.boundary_arcs:
+        # A superset of the plain kernels, imported (and, with a cold cache,
+        # compiled: 1.2 s) only when a structure has a boundary arc; cases
+        # A-D keep their small compiled call graph and start-up time.
+        from .boundary_arc_kernels import boundary_arc_interior, boundary_arc_rhs
+        rhs, interior = boundary_arc_rhs, boundary_arc_interior
     return sh.MPBVP(
         rhs=rhs, boundary=canonical_boundary, interior=interior,
         n_states=2 * n, n_arcs=structure.n_arcs, n_boundary=2 * n,

@@ -31,12 +31,8 @@ from shooting import interior_kernel, rhs_kernel
 
 from shooting._jit import njit
 
+from .bang_bang import ENTRY, EXIT
 from .bang_bang_kernels import canonical_interior, canonical_rhs, offsets, switching_value
-
-#: ``|kind|`` of an entry into a boundary arc (``kind = ENTRY * s``).
-ENTRY = 2
-#: ``|kind|`` of an exit from a boundary arc (``kind = EXIT * s``).
-EXIT = 3
 
 
 @njit(cache=True)

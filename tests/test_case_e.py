@@ -586,3 +586,50 @@ def test_phi_sweep_data_classifies_the_regimes(tmp_path):
     paths = _save(figure, tmp_path, stem)
     assert paths[0].name == "figure5_phi_sweep.png"
     assert paths[0].read_bytes()[:8] == PNG_SIGNATURE
+
+
+# ----------------------------------------------------------------------------
+# Boundary-arc kernels against the independent NumPy writing of the arc
+# ----------------------------------------------------------------------------
+
+def test_boundary_arc_kernels_agree_with_the_arc_matrices_and_junction_formulas():
+    """The compiled right-hand side of a boundary arc equals the matrices of
+    canonical_systems.boundary_arc (written separately, with NumPy), and the
+    entry and exit residuals equal docs/deflection.md's conditions; random
+    states, to rounding."""
+    from canonical_systems.bang_bang import BangBangStructure, DeflectionConstraint, pack_constants
+    from canonical_systems.boundary_arc import arc_matrices
+    from canonical_systems.boundary_arc_kernels import boundary_arc_interior, boundary_arc_rhs
+
+    model = case_d().model
+    n, umax, phi = model.n_states, 1.0, 0.5
+    g = deflection_gradient(model)
+    structure = BangBangStructure((1, -1, 0, -1), (0, 2, 3))
+    c = pack_constants(model, umax, structure, DeflectionConstraint(g, phi))
+    rng = np.random.default_rng(7)
+    y = rng.standard_normal(2 * n)
+    out = np.empty(2 * n)
+    assert boundary_arc_rhs(2, 0.0, y, np.zeros(2), c, out) == 0
+    aug, adjoint = arc_matrices(model, umax, structure, g)[2]
+    np.testing.assert_allclose(out[:n], aug[:n, :n] @ y[:n] + aug[:n, n], rtol=1e-13,
+                               atol=1e-13 * np.abs(aug[:n, :n]).max() * np.abs(y).max())
+    np.testing.assert_allclose(out[n:], adjoint @ y[n:], rtol=1e-13,
+                               atol=1e-13 * np.abs(adjoint).max() * np.abs(y).max())
+    # Bang arcs are delegated unchanged: u = umax * sign.
+    assert boundary_arc_rhs(1, 0.0, y, np.zeros(2), c, out) == 0
+    np.testing.assert_allclose(out[:n], model.A @ y[:n] - model.b * umax, rtol=1e-13)
+    nu = np.array([0.3, 0.7])
+    yl, yr = rng.standard_normal(2 * n), rng.standard_normal(2 * n)
+    times = np.array([0.0, 0.2, 0.4, 0.6, 1.0])
+    entry = np.empty(2 * n + 4)
+    assert boundary_arc_interior(2, times, yl, yr, nu, c, entry) == 0
+    A, b = model.A, model.b
+    expected = np.concatenate([yr[:n] - yl[:n], yr[n:] - yl[n:] - nu[0] * g,
+                               [g @ yl[:n] - phi, g @ A @ yl[:n], b @ yr[n:],
+                                -(A @ b) @ yr[n:]]])
+    np.testing.assert_allclose(entry, expected, rtol=1e-12, atol=1e-9)
+    exit_ = np.empty(2 * n)
+    assert boundary_arc_interior(3, times, yl, yr, nu, c, exit_) == 0
+    np.testing.assert_allclose(exit_, np.concatenate([yr[:n] - yl[:n],
+                                                      yr[n:] - yl[n:] - nu[1] * g]),
+                               rtol=1e-12, atol=1e-12)
