@@ -20,11 +20,11 @@ where a switching function has the wrong sign, typically entering at
 step is solved again.  A trajectory that fails the checks is never reported
 as a success (status ``STRUCTURE_VIOLATED``).
 
-Case G (deflection limit) is solved by the direct method of
-:mod:`.direct_stiffness` only (:func:`solve_g`); the kernels already carry
-touch points of the constant bound (kind +-3), but boundary arcs of the
-first-order deflection constraint and of the mixed torque constraint are not
-implemented: see docs/stiffness.md for what is and is not covered.
+Case G (deflection limit) is solved by :func:`solve_g`: the indirect method of
+:mod:`.stiffness_constrained` (boundary arcs of the first-order deflection
+constraint and of the mixed torque constraint), with the direct
+transcription of :mod:`.direct_stiffness` as seed and cross-check; see
+docs/stiffness.md for what is and is not covered.
 """
 
 from __future__ import annotations
@@ -635,15 +635,9 @@ class StiffnessSolution:
     ----------
     case : str
     params : dict
-    structure : StiffnessStructure or None
-        None for a direct-method solution.
+    structure : StiffnessStructure
     result : shooting.SolveResult
-        For the indirect method; a direct-method G solution carries a result
-        whose dense solution is the transcription's trajectory (see
-        :func:`solve_stiffness_case`).
     check : StiffnessCheck or None
-    method : str
-        ``"indirect"`` or ``"direct"``.
     direct : DirectSolution or None
     homotopy_steps : int
     wall_time : float
@@ -652,10 +646,9 @@ class StiffnessSolution:
 
     case: str
     params: dict[str, Any]
-    structure: StiffnessStructure | None
+    structure: StiffnessStructure
     result: sh.SolveResult
     check: StiffnessCheck | None
-    method: str = "indirect"
     direct: Any = None
     homotopy_steps: int = 0
     wall_time: float = 0.0
@@ -664,24 +657,17 @@ class StiffnessSolution:
     @property
     def objective(self) -> float:
         """``qdot(tf)`` (rad/s)."""
-        if self.method == "direct":
-            return float(self.direct.objective)
         if self.result.sol is None:
             return float("nan")
         return float(self.result.sol(self.result.final_time)[2])
 
     def _times_of(self, kinds) -> list[float]:
-        if self.structure is None:
-            return []
         return [float(t) for t, kind in zip(self.result.switching_times, self.structure.kinds)
                 if kind in kinds]
 
     @property
     def switching_times(self) -> list[float]:
-        """Switching times of either control (s); for a direct solution the grid
-        points where ``sign(u1)`` changes or ``K_J`` crosses mid-range."""
-        if self.method == "direct":
-            return _grid_switches(self.direct.t, self.direct.u, self.direct.K)
+        """Switching times of either control (s)."""
         return self._times_of((SWITCH_U1, SWITCH_U2))
 
     @property
@@ -699,30 +685,14 @@ class StiffnessSolution:
     def controls(self, t: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:
         """``u1(t)`` (rad/s) and ``K_J(t)`` (N m/rad), right-continuous."""
         t = np.asarray(t, dtype=float)
-        if self.method == "direct":
-            d = self.direct
-            i = np.clip(np.searchsorted(d.t, t, side="right") - 1, 0, d.u.size - 1)
-            return d.u[i], d.K[i]
         arc = np.clip(np.searchsorted(self.result.times, t, side="right") - 1, 0,
                       self.structure.n_arcs - 1)
         Ks = _stiffness_values(self.params, self.structure)
         return self.params["umax"] * np.asarray(self.structure.signs, float)[arc], Ks[arc]
 
     def trajectory(self, n_points: int = 2001) -> dict[str, npt.NDArray[np.float64]]:
-        """``t``, states, adjoints, ``u``, ``K_J``, ``sigma`` (sigma1), ``sigma_K`` (sigma2).
-
-        A direct-method solution has no adjoints; its ``lambda*``, ``sigma``
-        and ``sigma_K`` columns are NaN.
-        """
+        """``t``, states, adjoints, ``u``, ``K_J``, ``sigma`` (sigma1), ``sigma_K`` (sigma2)."""
         tf = float(self.params["tf"])
-        if self.method == "direct":
-            dense = self.direct.dense(max(2, n_points // self.direct.u.size))
-            t = dense["t"]
-            nan = np.full(t.size, np.nan)
-            theta = np.concatenate([[0.0], np.cumsum(dense["u"][:-1] * np.diff(t))])
-            return {"t": t, "theta": theta, "q": theta - dense["phi"], "qdot": dense["qdot"],
-                    "lambda1": nan, "lambda2": nan, "lambda3": nan, "u": dense["u"],
-                    "K_J": dense["K_J"], "sigma": nan, "sigma_K": nan}
         if self.result.sol is None:
             raise ValueError("no trajectory: the solve did not converge")
         t = np.union1d(np.linspace(0.0, tf, n_points), self.result.times)
@@ -736,21 +706,13 @@ class StiffnessSolution:
         return columns
 
 
-def _grid_switches(t, u, K) -> list[float]:
-    """Grid points where ``sign(u1)`` changes or ``K_J`` crosses mid-range (a
-    direct solution's controls are not bang-bang on constrained arcs)."""
-    high = K >= 0.5 * (np.max(K) + np.min(K)) if np.ptp(K) > 1e-9 * np.max(K) else np.ones_like(K)
-    change = (np.diff(np.sign(u)) != 0) | (np.diff(high.astype(int)) != 0)
-    return [float(x) for x in t[1:-1][change]]
-
-
-def solve_stiffness_case(case: str, params: Mapping[str, Any], verbose: int = 0
-                         ) -> StiffnessSolution:
+def solve_stiffness_case(case: str, params: Mapping[str, Any], verbose: int = 0):
     """Solve case F or G.
 
     * F: indirect (multiple shooting, continuation in ``tf``, see the module
       docstring).
-    * G: the direct transcription only (:func:`solve_g`).
+    * G: indirect, seeded and cross-checked by the direct transcription
+      (:func:`solve_g`).
 
     Raises
     ------
@@ -765,7 +727,7 @@ def solve_stiffness_case(case: str, params: Mapping[str, Any], verbose: int = 0
         step, direct = solve_f(params, verbose=verbose)
         return StiffnessSolution("F", dict(params), step.structure, step.result, step.check,
                                  direct=direct, wall_time=time.perf_counter() - started)
-    return solve_g(params, started=started)
+    return solve_g(params, started=started, verbose=verbose)
 
 
 #: Control intervals and constraint samples of the case-G transcription.
@@ -775,40 +737,25 @@ G_STARTS = ("case_a_max", "case_a_0.25")
 
 
 def solve_g(params: Mapping[str, Any], n_intervals: int = G_INTERVALS,
-            started: float | None = None) -> StiffnessSolution:
-    """Case G by the direct transcription (:func:`.direct_stiffness.solve_direct`).
+            started: float | None = None, verbose: int = 0):
+    """Case G by the indirect method, with the direct transcription as seed and cross-check.
 
-    The indirect formulation of G is not implemented (docs/stiffness.md): the
-    deflection limit of a velocity-source joint is a first-order state
-    constraint (``u1`` appears in ``(theta - q)'``), whose boundary arcs carry
-    the interior control ``u1 = qdot``; the torque limit ``|K_J phi| <=
-    tau_J_max`` is a mixed control-state constraint whose boundary arcs carry
-    ``K_J = tau_J_max / |phi|``.  The returned ``result`` is therefore not a
-    shooting solve: it carries the status (CONVERGED when SLSQP converged and
-    the bound holds on a 16x finer sampling to 1e-3 of the limit, else
-    STRUCTURE_VIOLATED), the message, ``iterations`` and, as
-    ``residual_norm``, the constraint violation; ``sol`` is None and the
-    trajectory comes from the exact piecewise solution of the transcription.
+    The transcription (:func:`.direct_stiffness.solve_direct`, ``n_intervals``
+    intervals, the bound sampled :data:`G_SAMPLES` times per interval) is
+    always computed: it seeds the arc structure of the torque-limited spring
+    and is kept in ``solution.direct``.  The MPBVP and its checks are those
+    of :func:`.stiffness_constrained.solve_constrained`.
+
+    Returns
+    -------
+    ConstrainedSolution
+        Status CONVERGED only if Newton converged and every check of
+        :func:`.stiffness_constrained.check_pontryagin_g` passed.
     """
     from .direct_stiffness import solve_direct
+    from .stiffness_constrained import solve_constrained
 
     started = time.perf_counter() if started is None else started
     direct = solve_direct("G", params, n_intervals=n_intervals, samples=G_SAMPLES,
                           starts=G_STARTS)
-    limit = float(params[direct.bound])
-    ok = direct.success and direct.constraint_violation <= 1e-3 * limit
-    status = sh.Status.CONVERGED if ok else sh.Status.STRUCTURE_VIOLATED
-    message = (f"direct transcription ({n_intervals} intervals, bound {direct.bound}): "
-               f"{direct.message}; constraint violation {direct.constraint_violation:.2e}")
-    if not ok:
-        message = f"STRUCTURE_VIOLATED: {message}. {sh.STATUS_MESSAGES[status]}"
-    nit = int(message.split(" iterations")[0].rsplit(" ", 1)[-1]) if " iterations" in message else 0
-    tf = float(params["tf"])
-    result = sh.SolveResult(
-        status=status, message=message, times=np.array([0.0, tf]), parameters=np.zeros(0),
-        node_times=direct.t, node_values=direct.nodes, sol=None,
-        residual_norm=float(direct.constraint_violation), iterations=nit,
-        jacobian_evaluations=0, function_evaluations=0, wall_time=direct.wall_time,
-        segments_per_arc=(n_intervals,))
-    return StiffnessSolution("G", dict(params), None, result, None, method="direct",
-                             direct=direct, wall_time=time.perf_counter() - started)
+    return solve_constrained(params, direct, verbose=verbose, started=started)
