@@ -27,7 +27,7 @@ controls, constancy of ``H`` and the bound itself.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Mapping
 
 import numpy as np
@@ -61,6 +61,8 @@ __all__ = [
 
 #: Link speed (rad/s) at which the constant-bound representative enters the bound.
 V_ENTRY = 0.0
+#: Arcs shorter than this (s) are dropped from a torque-limited structure.
+MIN_ARC = 1e-7
 #: Relative margin by which a grid stiffness must lie inside (KJ_min, KJ_max)
 #: to be read as a torque boundary arc.
 _INSIDE = 0.05
@@ -533,25 +535,40 @@ def structure_from_direct(params: Mapping[str, float], direct) -> tuple[Constrai
     for i in range(1, signs.size):
         if (signs[i], stiff[i], modes[i]) != (signs[keep[-1]], stiff[keep[-1]], modes[keep[-1]]):
             keep.append(i)
+    return _torque_structure(signs[keep], stiff[keep], modes[keep], np.append(direct.t[keep],
+                                                                              direct.t[-1]))
+
+
+def _torque_structure(signs, stiff, modes, times) -> tuple[ConstrainedStructure, np.ndarray]:
+    """Structure of consecutive distinct free and torque arcs with the junction kinds of
+    :func:`structure_from_direct`; arcs shorter than :data:`MIN_ARC` are dropped first."""
+    keep = [0]
+    for k in range(1, len(signs)):
+        if times[k + 1] - times[k] < MIN_ARC:
+            continue
+        if times[keep[-1] + 1] - times[keep[-1]] < MIN_ARC:
+            keep[-1] = k
+        elif (signs[k], stiff[k], modes[k]) != (signs[keep[-1]], stiff[keep[-1]],
+                                                 modes[keep[-1]]):
+            keep.append(k)
     kinds = []
     for a, b in zip(keep[:-1], keep[1:]):
         du = signs[a] != signs[b]
         dk = (stiff[a], modes[a]) != (stiff[b], modes[b])
         if du and dk:
-            raise ValueError(f"both controls change at t = {direct.t[b]:.6g} s")
+            raise ValueError(f"both controls change at t = {times[b]:.6g} s")
         if du:
             kinds.append(SWITCH_U1)
-        elif modes[a] == FREE and modes[b] == FREE:
-            kinds.append(SWITCH_U2)
-        elif modes[a] == FREE and stiff[a] == 0:
+        elif modes[a] == FREE and (modes[b] == FREE or stiff[a] == 0):
             kinds.append(SWITCH_U2)
         else:
             kinds.append(TORQUE_JUNCTION)
-    times = np.append(direct.t[keep], direct.t[-1])
-    structure = ConstrainedStructure(tuple(int(signs[i]) for i in keep),
-                                     tuple(int(stiff[i]) for i in keep),
-                                     tuple(int(modes[i]) for i in keep), tuple(kinds))
-    return structure, times
+    new_times = np.append(np.asarray(times)[keep], times[-1])
+    new_times[0] = times[0]
+    structure = ConstrainedStructure(tuple(int(signs[k]) for k in keep),
+                                     tuple(int(stiff[k]) for k in keep),
+                                     tuple(int(modes[k]) for k in keep), tuple(kinds))
+    return structure, new_times
 
 
 def _torque_arc(phi, v, u, a, tau):
@@ -573,31 +590,55 @@ def refine_torque_times(params: Mapping[str, float], structure: ConstrainedStruc
                         times: npt.ArrayLike, samples: int = 12) -> np.ndarray:
     """Switching-time optimisation of a torque-limited structure (no adjoints).
 
-    Maximises the exact ``qdot(tf)`` of the structure over its interior times
-    (SLSQP), subject to the torque junctions ``s K phi = tau_J_max`` (kind 4),
-    ``|K phi| <= tau_J_max`` on free arcs and ``KJ_min <= tau_J_max/|phi| <=
-    KJ_max`` on torque arcs (``samples`` points per arc).  Gives the MPBVP
-    times and states far more accurately than the grid.
+    Maximises the exact ``qdot(tf)`` of the structure (SLSQP) over the times
+    of its switches (kinds 1 and 2); the torque junctions (kind 4) are not
+    variables but events of the simulation (the first time ``s K phi =
+    tau_J_max`` on the arc before them), so that the bounds active there by
+    construction do not degenerate the KKT system.  Constraints:
+    ``|K phi| <= tau_J_max`` on free arcs, ``KJ_min <= tau_J_max/|phi| <=
+    KJ_max`` on torque arcs, at ``samples`` interior points per arc.  Gives
+    the MPBVP times and states far more accurately than the grid.
 
     Returns
     -------
-    ndarray, shape (n_arcs + 1,)
+    times : ndarray, shape (n_arcs + 1,)
+    objective : float
+        ``qdot(tf)`` (rad/s) at these times (NaN if a junction event is missed).
     """
     from scipy.optimize import minimize
 
     times = np.asarray(times, dtype=float)
-    tf, tau_max = float(times[-1]), params["tau_J_max"]
-    frac = np.linspace(0.0, 1.0, samples)
-    junctions = [k for k in range(1, structure.n_arcs)
-                 if structure.kinds[k - 1] == TORQUE_JUNCTION]
+    tf, tau_max, umax = float(times[-1]), params["tau_J_max"], params["umax"]
+    frac = (np.arange(samples) + 0.5) / samples
+    events = np.array([False] + [kind == TORQUE_JUNCTION for kind in structure.kinds] + [False])
+    free_times = ~events
+    free_times[[0, -1]] = False
 
-    def run(inner):
-        full = np.concatenate([[0.0], inner, [tf]])
+    def junction_gap(k, phi, v, tau):
+        """``s K phi / tau_J_max - 1`` at ``tau`` into arc ``k - 1`` (junction ``k``)."""
+        boundary = k - 1 if abs(structure.modes[k - 1]) == TORQUE_ARC else k
+        free = k if boundary == k - 1 else k - 1
+        K = params["KJ_max"] if structure.stiff[free] else params["KJ_min"]
+        ph, _ = _arc_end(params, structure, k - 1, phi, v, tau)
+        return np.sign(structure.modes[boundary]) * K * ph / tau_max - 1.0
+
+    def run(x):
+        """Arc boundaries, sampled constraint margins and qdot(tf); None if an event is missed."""
+        full = times.copy()
+        full[free_times] = x
         phi = v = 0.0
-        nodes, margins = [], []
+        margins = []
         for k in range(structure.n_arcs):
-            length = full[k + 1] - full[k]
-            ph, _ = _arc_end(params, structure, k, phi, v, frac * max(length, 0.0))
+            if events[k + 1]:
+                grid = np.linspace(0.0, tf - full[k], 400)[1:]
+                gap = junction_gap(k + 1, phi, v, grid)
+                hit = np.flatnonzero(np.diff(np.sign(gap)) != 0)
+                if hit.size == 0:
+                    return None
+                a, b = grid[hit[0]], grid[hit[0] + 1]
+                full[k + 1] = full[k] + brentq(lambda tau: junction_gap(k + 1, phi, v, tau), a, b)
+            length = max(full[k + 1] - full[k], 0.0)
+            ph, _ = _arc_end(params, structure, k, phi, v, frac * length)
             if abs(structure.modes[k]) == TORQUE_ARC:
                 K = tau_max / np.maximum(np.abs(ph), 1e-12)
                 margins += [(K - params["KJ_min"]) / params["KJ_min"],
@@ -606,27 +647,26 @@ def refine_torque_times(params: Mapping[str, float], structure: ConstrainedStruc
                 K = params["KJ_max"] if structure.stiff[k] else params["KJ_min"]
                 margins.append(1.0 - K * np.abs(ph) / tau_max)
             phi, v = _arc_end(params, structure, k, phi, v, length)
-            nodes.append((phi, v))
-        return full, nodes, np.concatenate(margins), v
+        return full, np.concatenate(margins), v
 
-    def junction_residuals(inner):
-        full, nodes, _, _ = run(inner)
-        out = []
-        for k in junctions:
-            free = k if abs(structure.modes[k - 1]) == TORQUE_ARC else k - 1
-            boundary = k - 1 if free == k else k
-            K = params["KJ_max"] if structure.stiff[free] else params["KJ_min"]
-            out.append(np.sign(structure.modes[boundary]) * K * nodes[k - 1][0] / tau_max - 1.0)
-        return np.array(out)
+    def objective(x):
+        out = run(x)
+        return 1e3 if out is None else -out[2] / umax
 
-    constraints = [{"type": "ineq", "fun": lambda x: np.diff(np.concatenate([[0.0], x, [tf]]))},
-                   {"type": "ineq", "fun": lambda x: run(x)[2]}]
-    if junctions:
-        constraints.append({"type": "eq", "fun": junction_residuals})
-    best = minimize(lambda x: -run(x)[3] / params["umax"], times[1:-1], method="SLSQP",
-                    bounds=[(0.0, tf)] * (times.size - 2), constraints=constraints,
+    def feasibility(x):
+        out = run(x)
+        if out is None:
+            n_torque = sum(abs(mode) == TORQUE_ARC for mode in structure.modes)
+            return -np.ones(structure.n_arcs * (samples + 1) + n_torque * samples)
+        full, margins, _ = out
+        return np.concatenate([np.diff(full), margins])
+
+    best = minimize(objective, times[free_times], method="SLSQP",
+                    bounds=[(0.0, tf)] * int(free_times.sum()),
+                    constraints=({"type": "ineq", "fun": feasibility},),
                     options={"maxiter": 500, "ftol": 1e-14})
-    return np.concatenate([[0.0], np.sort(np.clip(best.x, 0.0, tf)), [tf]])
+    out = run(best.x)
+    return (times, float("nan")) if out is None else (out[0], float(out[2]))
 
 
 # ----------------------------------------------------------------------------
@@ -652,7 +692,11 @@ class ConstrainedSolution:
     wall_time : float
         Seconds.
     structure_changes : list of str
-        Reported by the CLI (the structure read off the direct solution).
+        Reported by the CLI (the arc structure solved).
+    switching_objective : float
+        Torque limit: the switching-time optimum of the same structure
+        (:func:`refine_torque_times`, exact arcs, no adjoints), NaN for the
+        constant bound.
     """
 
     case: str
@@ -663,6 +707,7 @@ class ConstrainedSolution:
     direct: Any
     wall_time: float = 0.0
     structure_changes: list[str] = field(default_factory=list)
+    switching_objective: float = float("nan")
 
     @property
     def objective(self) -> float:
@@ -731,9 +776,12 @@ def solve_constrained(params: Mapping[str, Any], direct, verbose: int = 0,
     try:
         if _bound_of(params) == "phi_max":
             structure, times, nu = constant_bound_representative(params)
+            switching_objective = float("nan")
         else:
             structure, times = structure_from_direct(params, direct)
-            times = refine_torque_times(params, structure, times)
+            times, switching_objective = refine_torque_times(params, structure, times)
+            structure, times = _torque_structure(structure.signs, structure.stiff,
+                                                 structure.modes, times)
             nu = np.zeros(0)
     except ValueError as exc:
         return _unbuilt(params, direct, str(exc), started)
@@ -747,8 +795,12 @@ def solve_constrained(params: Mapping[str, Any], direct, verbose: int = 0,
         check = check_pontryagin_g(params, structure, result)
         if not check.ok:
             result = _violated(result, check.message)
+    cross = f"direct transcription {direct.objective:.10g} rad/s ({direct.u.size} intervals)"
+    if np.isfinite(switching_objective):
+        cross += f", switching-time optimum {switching_objective:.10g} rad/s"
+    result = replace(result, message=f"{result.message} Cross-check: {cross}.")
     return ConstrainedSolution("G", params, structure, result, check, direct,
-                               time.perf_counter() - started, changes)
+                               time.perf_counter() - started, changes, switching_objective)
 
 
 def _unbuilt(params, direct, why: str, started: float) -> ConstrainedSolution:

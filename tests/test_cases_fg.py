@@ -161,3 +161,119 @@ def test_g_torque_limit_stiffening_raises_the_final_speed():
     constants = [solve_direct("G", p, n_intervals=40, samples=3, starts=("case_a_max",),
                               fixed_stiffness=K).objective for K in (10.0, 20.0, 40.0, 100.0)]
     assert free.objective > 1.5 * max(constants)
+
+
+# ----------------------------------------------------------------------------
+# Case G by the indirect method
+# ----------------------------------------------------------------------------
+
+TAU = {k: v for k, v in G.items() if k != "phi_max"} | {"tau_J_max": 10.0}
+
+
+def _kernel_rhs(mode, sign, K, y, params):
+    from canonical_systems.stiffness_constrained import ConstrainedStructure, pack_constants
+    from canonical_systems.stiffness_constrained_kernels import constrained_rhs
+
+    structure = ConstrainedStructure((sign,), (1 if K == params["KJ_max"] else 0,), (mode,), ())
+    out = np.zeros(6)
+    assert constrained_rhs(0, 0.0, y, np.zeros(0), pack_constants(params, structure), out) == 0
+    return out
+
+
+def _gradient(f, y, eps=1e-6):
+    return np.array([(f(y + eps * e) - f(y - eps * e)) / (2 * eps) for e in np.eye(6)])
+
+
+@pytest.mark.parametrize("s", [1, -1])
+def test_g_boundary_arcs_are_the_canonical_system_of_the_augmented_hamiltonian(s):
+    """Both boundary arcs against central differences of L = H + eta * c.
+
+    Constant bound (direct adjoining), c = phi_max - s phi, u1 = qdot,
+    eta = s lam3 K / M (from lam1' = 0, which keeps dH/du1 = lam1 = 0).
+    Torque limit, c = tau_J_max - s K phi, K = tau_J_max/|phi|,
+    eta = s lam3 / M (from dL/dK = 0)."""
+    rng = np.random.default_rng(11)
+    y = rng.normal(size=6)
+    M = G["M"]
+
+    def H(yy, u1, K):
+        return float(hamiltonian_fg(G, yy[:, None], u1, K)[0])
+
+    # Constant bound on phi = s phi_max: u1 = qdot (held fixed while differentiating).
+    y_phi = y.copy()
+    y_phi[0] = y_phi[1] + s * G["phi_max"]
+    K = G["KJ_max"]
+    eta = s * y_phi[5] * K / M
+    u1 = y_phi[2]
+
+    def L_phi(yy):
+        return H(yy, u1, K) + eta * (G["phi_max"] - s * (yy[0] - yy[1]))
+
+    grad = _gradient(L_phi, y_phi)
+    out = _kernel_rhs(s * 1, 0, K, y_phi, G)
+    np.testing.assert_allclose(out[:3], grad[3:], atol=1e-8)
+    np.testing.assert_allclose(out[3:], -grad[:3], atol=1e-8)
+    assert out[3] == 0.0   # lam1 stays 0: u1 = qdot maximises H only where sigma1 = lam1 = 0
+
+    # Torque limit on K phi = s tau_J_max (K held fixed at its boundary value).
+    y_tau = y.copy()
+    y_tau[0] = y_tau[1] + s * 0.37
+    phi = y_tau[0] - y_tau[1]
+    K = TAU["tau_J_max"] / abs(phi)
+    eta = s * y_tau[5] / M
+    u1 = -TAU["umax"]
+
+    def L_tau(yy, KK=K):
+        return H(yy, u1, KK) + eta * (TAU["tau_J_max"] - s * KK * (yy[0] - yy[1]))
+
+    eps = 1e-6
+    assert (L_tau(y_tau, K + eps) - L_tau(y_tau, K - eps)) / (2 * eps) == pytest.approx(0.0, abs=1e-8)
+    grad = _gradient(L_tau, y_tau)
+    out = _kernel_rhs(s * 2, -1, TAU["KJ_min"], y_tau, TAU)
+    np.testing.assert_allclose(out[:3], grad[3:], atol=1e-8)
+    np.testing.assert_allclose(out[3:], -grad[:3], atol=1e-8)
+
+
+@pytest.fixture(scope="module")
+def g_constant_bound():
+    return solve_stiffness_case("G", G)
+
+
+def test_g_constant_bound_indirect_optimum_holds_max_stiffness(g_constant_bound):
+    """Fig. 6 left by the indirect method: the representative with K = KJ_max
+    throughout is an extremal (all checks), attains the upper bound
+    umax + phi_max sqrt(KJ_max/M) of every admissible control, and the direct
+    transcription agrees with it."""
+    from canonical_systems.stiffness_constrained import constant_bound_optimum
+
+    sol = g_constant_bound
+    assert sol.result.success, sol.result.message
+    assert sol.check.ok and sol.check.hamiltonian_spread < 1e-9
+    assert sol.check.max_violation < 1e-9
+    w = np.sqrt(G["KJ_max"] / G["M"])
+    bound = constant_bound_optimum(G)
+    # Measured: 3.828427124470 vs 3.828427124746 (Newton tolerance 1e-10).
+    assert sol.objective == pytest.approx(bound, rel=1e-9)
+    (entry, exit_), = sol.boundary_arcs
+    # Launch a quarter period before tf; boundary arc from qdot = 0 to umax.
+    assert exit_ == pytest.approx(G["tf"] - np.pi / (2 * w), abs=1e-9)
+    assert exit_ - entry == pytest.approx(G["umax"] * G["M"] / (G["KJ_max"] * G["phi_max"]),
+                                          abs=1e-9)
+    # Exit jump nu = w >= 0, adjoints zero before it (u1 and K singular there:
+    # the optimum is not unique), closed form on the launch arc.
+    assert sol.result.parameters[0] == pytest.approx(w, rel=1e-9)
+    y = sol.result.sol(np.linspace(0.0, exit_ - 1e-6, 400))
+    assert np.max(np.abs(y[3:])) < 1e-8
+    t = np.linspace(exit_ + 1e-6, G["tf"], 200)
+    y = sol.result.sol(t)
+    np.testing.assert_allclose(y[3:], final_arc_adjoints(G, t), atol=1e-8)
+    # K = KJ_max is forced on the launch arc: sigma2 > 0 there (eq. 35).
+    assert np.min(switching_functions(G, y)[1][:-1]) > 0.0
+    tr = sol.trajectory(2001)
+    inside = (tr["t"] > entry) & (tr["t"] < exit_)
+    assert np.all(np.abs(tr["u"][inside]) <= G["umax"])
+    assert np.allclose(tr["u"][inside], tr["qdot"][inside])
+    assert np.max(np.abs(tr["theta"] - tr["q"])) <= G["phi_max"] + 1e-9
+    # Direct transcription (independent): agrees to 1e-3, never above by more.
+    assert sol.direct.objective == pytest.approx(sol.objective, rel=1e-3)
+    assert sol.objective >= sol.direct.objective * (1 - 1e-3)
