@@ -5,9 +5,10 @@ a torque-limited spring ``|K_J phi| <= tau_J_max`` whose admissible
 deflection shrinks as the stiffness grows.  Both panels draw the spring
 characteristics ``tau_J = K_J phi`` of several presets between ``KJ_min``
 and ``KJ_max`` inside the admissible region and overlay the optimal case-G
-trajectories in the ``(phi, tau_J)`` plane: free stiffness (solid) and the
-best constant stiffness (dashed), from the direct transcription
-(:mod:`.direct_stiffness`; the indirect method does not cover G).
+trajectories in the ``(phi, tau_J)`` plane: the indirect optimum with free
+stiffness (:func:`.stiffness.solve_g`, solid), the direct transcription of
+the same problem (:mod:`.direct_stiffness`, thin) and the best constant
+stiffness (direct, dashed).
 
 Parameters: ``data/params/G.toml`` (``phi_max``) and, for the right panel,
 the same values with ``tau_J_max`` = :data:`TAU_J_MAX` instead.
@@ -37,21 +38,32 @@ def figure6_data(n_intervals: int = _N) -> dict[str, Any]:
     Returns
     -------
     dict
-        ``params_phi``, ``params_tau``: parameters; ``phi_free``,
-        ``phi_const`` (K = KJ_max), ``tau_free``, ``tau_const`` (the best of
+        ``params_phi``, ``params_tau``: parameters; ``phi_indirect``,
+        ``tau_indirect``: :class:`~.stiffness_constrained.ConstrainedSolution`
+        (free stiffness); ``phi_free``, ``tau_free`` (their direct
+        cross-checks), ``phi_const`` (K = KJ_max), ``tau_const`` (the best of
         the presets): :class:`~.direct_stiffness.DirectSolution`.
+
+    Raises
+    ------
+    RuntimeError
+        If an indirect solve fails its checks (the figure never shows an
+        unverified optimum).
     """
     from .direct_stiffness import solve_direct
+    from .stiffness import solve_g
 
     p_phi = resolve_parameters("G")
     p_tau = {k: v for k, v in p_phi.items() if k != "phi_max"} | {"tau_J_max": TAU_J_MAX}
     starts = ("case_a_max",)
     out = {"params_phi": p_phi, "params_tau": p_tau}
-    out["phi_free"] = solve_direct("G", p_phi, n_intervals=n_intervals, samples=3, starts=starts)
+    for key, params in (("phi", p_phi), ("tau", p_tau)):
+        solution = solve_g(params, n_intervals=n_intervals)
+        if not solution.result.success:
+            raise RuntimeError(f"case G ({key}): {solution.result.message}")
+        out[f"{key}_indirect"], out[f"{key}_free"] = solution, solution.direct
     out["phi_const"] = solve_direct("G", p_phi, n_intervals=n_intervals, samples=3,
                                     starts=starts, fixed_stiffness=p_phi["KJ_max"])
-    out["tau_free"] = solve_direct("G", p_tau, n_intervals=n_intervals, samples=3,
-                                   starts=starts)
     constants = [solve_direct("G", p_tau, n_intervals=n_intervals, samples=3, starts=starts,
                               fixed_stiffness=K) for K in _PRESETS]
     out["tau_const"] = max(constants, key=lambda d: d.objective)
@@ -87,14 +99,19 @@ def _draw(data: dict[str, Any]):
     right.fill_between(phi_hyp, -tau_max, tau_max, color="tab:red", alpha=0.06, linewidth=0)
     right.fill_between(-phi_hyp, -tau_max, tau_max, color="tab:red", alpha=0.06, linewidth=0)
 
-    def overlay(ax, free, const, const_label, place):
-        for sol, style, label in ((free, "-", "free $K_J(t)$"), (const, "--", const_label)):
+    def overlay(ax, indirect, free, const, const_label, place):
+        tr = indirect.trajectory(4001)
+        phi = tr["theta"] - tr["q"]
+        ax.plot(phi, tr["K_J"] * phi, "-", color="tab:blue", linewidth=1.8,
+                label=f"free $K_J(t)$, indirect: $\\dot q(t_f)$ = {indirect.objective:.4f} "
+                      "rad/s")
+        ax.plot(phi[-1], tr["K_J"][-1] * phi[-1], "o", color="tab:blue", markersize=5)
+        for sol, style, color, label in ((free, ":", "tab:green", "free $K_J(t)$, direct"),
+                                         (const, "--", "tab:orange", const_label)):
             d = sol.dense(24)
-            ax.plot(d["phi"], d["tau_J"], style, color="tab:blue" if style == "-" else
-                    "tab:orange", linewidth=1.6 if style == "-" else 1.3,
-                    label=f"{label}: $\\dot q(t_f)$ = {sol.objective:.3f} rad/s")
-            ax.plot(d["phi"][-1], d["tau_J"][-1], "o", color="tab:blue" if style == "-"
-                    else "tab:orange", markersize=5)
+            ax.plot(d["phi"], d["tau_J"], style, color=color, linewidth=1.2,
+                    label=f"{label}: $\\dot q(t_f)$ = {sol.objective:.4f} rad/s")
+            ax.plot(d["phi"][-1], d["tau_J"][-1], "o", color=color, markersize=4)
         ax.axhline(0.0, color="black", linewidth=0.4)
         ax.axvline(0.0, color="black", linewidth=0.4)
         ax.set_xlabel(r"deflection $\varphi = \theta - q$ [rad]")
@@ -102,13 +119,15 @@ def _draw(data: dict[str, Any]):
         ax.grid(True, alpha=0.3)
         ax.legend(loc=place, fontsize="small")
 
-    overlay(left, data["phi_free"], data["phi_const"], f"constant $K_J$ = {p_phi['KJ_max']:g}",
+    overlay(left, data["phi_indirect"], data["phi_free"], data["phi_const"],
+            f"constant $K_J$ = {p_phi['KJ_max']:g}",
             "upper left")
     left.set_title(f"constant bound $|\\varphi| \\leq$ {phi_max:g} rad (Fig. 6 left)",
                    fontsize="medium")
     best_K = float(data["tau_const"].K[0])
-    overlay(right, data["tau_free"], data["tau_const"], f"best constant $K_J$ = {best_K:g}",
-            "lower right")
+    overlay(right, data["tau_indirect"], data["tau_free"], data["tau_const"],
+            f"best constant $K_J$ = {best_K:g}",
+            "upper left")
     right.set_title(f"torque-limited spring $|K_J \\varphi| \\leq$ {tau_max:g} N m "
                     "(Fig. 6 right)", fontsize="medium")
     right.set_ylim(-1.35 * tau_max, 1.35 * tau_max)
@@ -117,7 +136,8 @@ def _draw(data: dict[str, Any]):
         f"Fig. 6, case G: deflection-limit designs with the optimal trajectories\n"
         f"(M = {p_phi['M']:g}, $\\dot\\theta_{{max}}$ = {p_phi['umax']:g} rad/s, "
         f"$t_f$ = {p_phi['tf']:g} s, $K_J \\in$ [{p_phi['KJ_min']:g}, {p_phi['KJ_max']:g}] "
-        f"N m/rad; direct transcription, {data['phi_free'].u.size} intervals)",
+        f"N m/rad; indirect optimum, direct transcription with {data['phi_free'].u.size} "
+        f"intervals)",
         fontsize="medium")
     return figure
 

@@ -16,7 +16,9 @@ arc and junction conditions in :mod:`.stiffness_constrained_kernels`:
 * ``tau_J_max``: torque-limited spring ``|K phi| <= tau_J_max``, a mixed
   control-state constraint of order zero; boundary arcs carry
   ``K = tau_J_max/|phi|``.  The arc structure and the junction-time guesses
-  are read off the direct transcription (:func:`structure_from_direct`).
+  are read off every run of the direct transcription (:func:`structure_from_grid`),
+  refined by switching-time optimisation and solved; the best extremal that
+  passes the checks is returned.
 
 Every reported success has passed :func:`check_pontryagin_g`: the sign of
 both switching functions on every free arc, the sign of the multipliers of
@@ -56,7 +58,7 @@ __all__ = [
     "constrained_problem",
     "controls_g",
     "solve_constrained",
-    "structure_from_direct",
+    "structure_from_grid",
 ]
 
 #: Link speed (rad/s) at which the constant-bound representative enters the bound.
@@ -502,46 +504,60 @@ def constant_bound_representative(params: Mapping[str, float], v_entry: float = 
 # Design (b): torque limit, seeded by the direct transcription
 # ----------------------------------------------------------------------------
 
-def structure_from_direct(params: Mapping[str, float], direct) -> tuple[ConstrainedStructure,
-                                                                         np.ndarray]:
+def structure_from_grid(params: Mapping[str, float], t: npt.ArrayLike, u: npt.ArrayLike,
+                        K: npt.ArrayLike) -> tuple[ConstrainedStructure, np.ndarray]:
     """Arc structure and junction-time guesses of the torque-limited case from
-    the direct transcription (:class:`.direct_stiffness.DirectSolution`).
+    piecewise-constant controls of the direct transcription (grid ``t``,
+    shape ``(N + 1,)``; ``u`` (rad/s), ``K`` (N m/rad), shape ``(N,)``).
 
-    An interval whose stiffness lies inside ``(KJ_min, KJ_max)`` by more than
-    5 % belongs to a torque arc (sign of ``phi``); the others are bang arcs
+    An interval whose stiffness lies below ``KJ_max`` by more than 5 % and
+    either above ``KJ_min`` by more than 5 % or at 95 % of the torque limit
+    belongs to a torque arc (sign of ``phi``); the others are bang arcs
     (``K`` above or below mid-range); ``u1`` by its sign.  Junctions: ``u1``
     changes (kind 1), ``KJ_max <-> KJ_min`` and ``KJ_min -> torque`` (kind 2,
     a zero of ``sigma2``), ``KJ_max <-> torque`` and ``torque -> KJ_min``
     (kind 4).  A torque arc of one interval is a smeared bang switch and is
-    read as the nearer bang level.
-
-    Raises
-    ------
-    ValueError
-        If both controls change at one grid point.
+    read as the nearer bang level.  Where both controls change at one grid
+    point, an arc with the new ``u1`` and the old stiffness is inserted over
+    the last half of the interval before.
     """
+    from .direct_stiffness import _dense, simulate_grid
+
+    t, u, K = (np.asarray(a, dtype=float) for a in (t, u, K))
     kmin, kmax = params["KJ_min"], params["KJ_max"]
-    dense_phi = direct.dense(8)["phi"][:-1].reshape(direct.u.size, 8)
-    signs = np.where(direct.u >= 0.0, 1, -1)
-    inside = (direct.K > kmin * (1 + _INSIDE)) & (direct.K < kmax * (1 - _INSIDE))
+    nodes = simulate_grid(u, K, float(t[-1]), params["M"])
+    dense_phi = _dense(u, K, nodes, t, params["M"], 8)["phi"][:-1].reshape(u.size, 8)
+    signs = np.where(u >= 0.0, 1, -1)
+    torque = np.max(np.abs(K[:, None] * dense_phi), axis=1)
+    # Inside the stiffness range, or at the torque limit below KJ_max (a torque arc
+    # with K = tau_J_max/|phi| close to KJ_min).
+    inside = (K < kmax * (1 - _INSIDE)) & (
+        (K > kmin * (1 + _INSIDE)) | (torque >= (1 - _INSIDE) * params["tau_J_max"]))
     modes = np.where(inside, TORQUE_ARC * np.sign(dense_phi.mean(axis=1)).astype(int), FREE)
     for i in range(modes.size):
         isolated = (i == 0 or modes[i - 1] != modes[i]) and (i + 1 == modes.size or
                                                               modes[i + 1] != modes[i])
         if modes[i] != FREE and isolated:
             modes[i] = FREE
-    stiff = np.where(modes != FREE, 0, (direct.K >= 0.5 * (kmin + kmax)).astype(int))
-    keep = [0]
+    stiff = np.where(modes != FREE, 0, (K >= 0.5 * (kmin + kmax)).astype(int))
+    arcs = [(signs[0], stiff[0], modes[0], t[0])]
+    half = 0.5 * (t[1] - t[0])
     for i in range(1, signs.size):
-        if (signs[i], stiff[i], modes[i]) != (signs[keep[-1]], stiff[keep[-1]], modes[keep[-1]]):
-            keep.append(i)
-    return _torque_structure(signs[keep], stiff[keep], modes[keep], np.append(direct.t[keep],
-                                                                              direct.t[-1]))
+        sign, level, mode, _ = arcs[-1]
+        if (signs[i], stiff[i], modes[i]) == (sign, level, mode):
+            continue
+        if signs[i] != sign and (stiff[i], modes[i]) != (level, mode):
+            # Both controls change at one grid point: u1 first, half an interval earlier
+            # (the switching-time refinement then places both switches).
+            arcs.append((signs[i], level, mode, t[i] - half))
+        arcs.append((signs[i], stiff[i], modes[i], t[i]))
+    signs, stiff, modes, starts = (np.array(column) for column in zip(*arcs))
+    return _torque_structure(signs, stiff, modes, np.append(starts, t[-1]))
 
 
 def _torque_structure(signs, stiff, modes, times) -> tuple[ConstrainedStructure, np.ndarray]:
     """Structure of consecutive distinct free and torque arcs with the junction kinds of
-    :func:`structure_from_direct`; arcs shorter than :data:`MIN_ARC` are dropped first."""
+    :func:`structure_from_grid`; arcs shorter than :data:`MIN_ARC` are dropped first."""
     keep = [0]
     for k in range(1, len(signs)):
         if times[k + 1] - times[k] < MIN_ARC:
@@ -772,35 +788,66 @@ def solve_constrained(params: Mapping[str, Any], direct, verbose: int = 0,
     status STRUCTURE_VIOLATED."""
     started = time.perf_counter() if started is None else started
     params = dict(params)
-    changes = []
-    try:
-        if _bound_of(params) == "phi_max":
+    if _bound_of(params) == "phi_max":
+        try:
             structure, times, nu = constant_bound_representative(params)
-            switching_objective = float("nan")
-        else:
-            structure, times = structure_from_direct(params, direct)
-            times, switching_objective = refine_torque_times(params, structure, times)
-            structure, times = _torque_structure(structure.signs, structure.stiff,
-                                                 structure.modes, times)
-            nu = np.zeros(0)
-    except ValueError as exc:
-        return _unbuilt(params, direct, str(exc), started)
-    changes.append(f"arc structure {structure.label()}")
-    if verbose:
-        print(f"  case G structure: {structure.label()}")
-    problem = constrained_problem(params, structure, times, nu)
-    result = sh.solve(problem, shooting_method(params, times))
-    check = None
-    if result.success:
-        check = check_pontryagin_g(params, structure, result)
-        if not check.ok:
-            result = _violated(result, check.message)
+        except ValueError as exc:
+            return _unbuilt(params, direct, str(exc), started)
+        candidates = [(structure, times, nu, float("nan"))]
+    else:
+        candidates, failures = _torque_candidates(params, direct)
+        if not candidates:
+            return _unbuilt(params, direct, "; ".join(failures), started)
+    best = None
+    for structure, times, nu, switching_objective in candidates:
+        if verbose:
+            print(f"  case G structure: {structure.label()}")
+        result = sh.solve(constrained_problem(params, structure, times, nu),
+                          shooting_method(params, times))
+        check = None
+        if result.success:
+            check = check_pontryagin_g(params, structure, result)
+            if not check.ok:
+                result = _violated(result, check.message)
+        value = float(result.sol(result.final_time)[2]) if result.sol is not None else -np.inf
+        if verbose:
+            print(f"    {result.status_name}, qdot(tf) = {value:.10g}")
+        if best is None or (result.success and (not best[0].success or value > best[-1])):
+            best = (result, structure, check, switching_objective, value)
+    result, structure, check, switching_objective, _ = best
     cross = f"direct transcription {direct.objective:.10g} rad/s ({direct.u.size} intervals)"
     if np.isfinite(switching_objective):
         cross += f", switching-time optimum {switching_objective:.10g} rad/s"
     result = replace(result, message=f"{result.message} Cross-check: {cross}.")
     return ConstrainedSolution("G", params, structure, result, check, direct,
-                               time.perf_counter() - started, changes, switching_objective)
+                               time.perf_counter() - started,
+                               [f"arc structure {structure.label()}"], switching_objective)
+
+
+def _torque_candidates(params, direct) -> tuple[list, list[str]]:
+    """Distinct refined structures of every run of the direct transcription, best first.
+
+    Returns
+    -------
+    candidates : list of (structure, times, nu, switching_objective)
+    failures : list of str
+        Why a run gave no structure.
+    """
+    candidates, failures, seen = [], [], set()
+    for name in sorted(direct.runs, key=lambda key: -direct.objectives[key]):
+        u, K = direct.runs[name]
+        try:
+            structure, times = structure_from_grid(params, direct.t, u, K)
+            times, value = refine_torque_times(params, structure, times)
+            structure, times = _torque_structure(structure.signs, structure.stiff,
+                                                 structure.modes, times)
+        except ValueError as exc:
+            failures.append(f"start {name}: {exc}")
+            continue
+        if structure not in seen:
+            seen.add(structure)
+            candidates.append((structure, times, np.zeros(0), value))
+    return candidates, failures
 
 
 def _unbuilt(params, direct, why: str, started: float) -> ConstrainedSolution:

@@ -6,6 +6,10 @@ last stiffness arc (eqs. 32-33 corrected), the switching-time form of the
 direct method (exact arc-wise simulation, SLSQP over the switching times,
 no adjoints) and the grid transcription of :mod:`canonical_systems.direct_stiffness`.
 
+Case G: the augmented Hamiltonians of both boundary arcs by central differences,
+the closed-form upper bound of the constant-bound design, the switching-time
+direct optimum of the torque-limited structure and the grid transcription.
+
 Accuracy budget: the indirect solution meets Newton's 1e-10 residual with
 DOPRI5 at rtol 1e-11; measured against the switching-time optimum it agrees
 to 1e-11 relative (tf = 0.5 s and 1 s).  The tests use 1e-8.  The grid
@@ -140,29 +144,6 @@ def test_pontryagin_check_rejects_a_wrong_structure_and_the_repair_inserts_the_s
     assert float(repaired.result.sol(0.2)[2]) == pytest.approx(2.2247400976, rel=1e-9)
 
 
-def test_g_constant_bound_holding_max_stiffness_is_optimal():
-    """Fig. 6 left: with |phi| <= phi_max (active) the free-stiffness optimum equals
-    the constant-KJ_max optimum, umax + phi_max sqrt(KJ_max / M)."""
-    free = solve_direct("G", G, n_intervals=60, samples=3, starts=("case_a_max",))
-    fixed = solve_direct("G", G, n_intervals=60, samples=3, starts=("case_a_max",),
-                         fixed_stiffness=G["KJ_max"])
-    bound = G["umax"] + G["phi_max"] * np.sqrt(G["KJ_max"] / G["M"])
-    assert free.constraint_violation < 1e-3 * G["phi_max"]
-    assert free.objective == pytest.approx(fixed.objective, rel=1e-3)
-    assert free.objective == pytest.approx(bound, rel=1e-3)
-
-
-def test_g_torque_limit_stiffening_raises_the_final_speed():
-    """Fig. 6 right: with |K phi| <= tau_J_max the free stiffness beats every
-    constant preset (measured with 40 intervals: 6.39 vs at most 4.00 rad/s, K = 20)."""
-    p = {k: v for k, v in G.items() if k != "phi_max"} | {"tau_J_max": 10.0}
-    free = solve_direct("G", p, n_intervals=40, samples=3, starts=("case_a_max",))
-    assert free.constraint_violation < 1e-3 * p["tau_J_max"]
-    constants = [solve_direct("G", p, n_intervals=40, samples=3, starts=("case_a_max",),
-                              fixed_stiffness=K).objective for K in (10.0, 20.0, 40.0, 100.0)]
-    assert free.objective > 1.5 * max(constants)
-
-
 # ----------------------------------------------------------------------------
 # Case G by the indirect method
 # ----------------------------------------------------------------------------
@@ -277,3 +258,64 @@ def test_g_constant_bound_indirect_optimum_holds_max_stiffness(g_constant_bound)
     # Direct transcription (independent): agrees to 1e-3, never above by more.
     assert sol.direct.objective == pytest.approx(sol.objective, rel=1e-3)
     assert sol.objective >= sol.direct.objective * (1 - 1e-3)
+
+
+def test_g_constant_stiffness_bound_against_the_direct_transcription():
+    """Constant K under the torque limit is design (a) with phi_max = tau_J_max/K:
+    qdot(tf) <= umax + tau_J_max/sqrt(K M), attained at K = 40 and 100 (the
+    launch state is reachable), not at K = 10, 20 (too slow for tf = 1 s:
+    measured 2.762 and 3.999).  Direct, 40 intervals; its excess over the bound
+    is the bound's violation between samples (<= 2e-3 N m)."""
+    from canonical_systems.stiffness_constrained import constant_stiffness_bound
+
+    for K, reached in ((10.0, False), (20.0, False), (40.0, True), (100.0, True)):
+        run = solve_direct("G", TAU, n_intervals=40, samples=3, starts=("case_a_max",),
+                           fixed_stiffness=K)
+        bound = constant_stiffness_bound(TAU, K)
+        assert run.objective <= bound * (1 + 1e-3)
+        assert (run.objective >= bound * (1 - 1e-3)) == reached
+
+
+@pytest.fixture(scope="module")
+def g_torque():
+    return solve_stiffness_case("G", TAU)
+
+
+def test_g_torque_limit_indirect_optimum_stiffens_along_the_limit(g_torque):
+    """Fig. 6 right by the indirect method: an extremal with two torque arcs
+    (all checks: switching-function signs, eta = s lam3/M >= 0, KJ_min <=
+    tau_J_max/|phi| <= KJ_max, H constant, bound), equal to the switching-time
+    direct optimum of its structure, above the grid transcription, and above
+    the upper bound of every constant stiffness."""
+    from canonical_systems.stiffness_constrained import constant_stiffness_bound
+
+    sol = g_torque
+    assert sol.result.success, sol.result.message
+    assert sol.check.ok and sol.check.hamiltonian_spread < 1e-9
+    assert sol.check.max_violation < 1e-9
+    assert sol.structure.label() == ("(-,min) |u2 (-,tau-) |tj (-,max) |u1 (+,max) |u2 (+,min) "
+                                     "|u2 (+,tau+) |tj (+,max)")
+    # Measured: 6.9725917633 rad/s (switching-time direct 6.9725917633, grid 6.5153).
+    assert sol.objective == pytest.approx(6.9725917633, rel=1e-8)
+    assert sol.switching_objective == pytest.approx(sol.objective, rel=1e-3)
+    assert sol.objective >= sol.switching_objective * (1 - 1e-3)
+    assert sol.objective >= sol.direct.objective * (1 - 1e-3)
+    # The launch: slide along K phi = tau_J_max, stiffening while the deflection
+    # shrinks, until K = KJ_max; qdot' = tau_J_max / M on the arc.
+    (_, _), (entry, exit_) = sol.boundary_arcs
+    t = np.linspace(entry, exit_, 801)
+    y = sol.result.sol(t)
+    _, K = sol.controls(t[:-1])
+    phi = y[0] - y[1]
+    peak = int(np.argmax(phi))
+    assert 0 < peak < t.size - 1
+    assert np.all(np.diff(K[peak:]) > 0) and np.all(np.diff(phi[peak:]) < 0)
+    assert TAU["tau_J_max"] / phi[-1] == pytest.approx(TAU["KJ_max"], rel=1e-9)
+    np.testing.assert_allclose(np.diff(y[2]) / np.diff(t), TAU["tau_J_max"] / TAU["M"],
+                               rtol=1e-6)
+    # eta = lam3 / M >= 0 on the arc, 0 at the entry (a zero of sigma2 on the KJ_min arc).
+    assert abs(y[5, 0]) < 1e-9 and np.all(y[5, 1:] > 0)
+    # Gain: above umax + tau_J_max/sqrt(K M) for every constant K (largest at KJ_min).
+    best_constant = constant_stiffness_bound(TAU, TAU["KJ_min"])
+    assert best_constant == pytest.approx(5.4721359550, rel=1e-10)
+    assert sol.objective > 1.27 * best_constant
