@@ -65,8 +65,9 @@ __all__ = [
 V_ENTRY = 0.0
 #: Arcs shorter than this (s) are dropped from a torque-limited structure.
 MIN_ARC = 1e-7
-#: Relative margin by which a grid stiffness must lie inside (KJ_min, KJ_max)
-#: to be read as a torque boundary arc.
+#: Relative margin of :func:`structure_from_grid`: a grid stiffness this far below
+#: KJ_max, and this far above KJ_min or this close to the torque limit, is read as
+#: a torque boundary arc.
 _INSIDE = 0.05
 
 
@@ -652,7 +653,9 @@ def refine_torque_times(params: Mapping[str, float], structure: ConstrainedStruc
                 if hit.size == 0:
                     return None
                 a, b = grid[hit[0]], grid[hit[0] + 1]
-                full[k + 1] = full[k] + brentq(lambda tau: junction_gap(k + 1, phi, v, tau), a, b)
+                # Tight: SLSQP differentiates the objective by finite differences.
+                full[k + 1] = full[k] + brentq(lambda tau: junction_gap(k + 1, phi, v, tau), a, b,
+                                               xtol=1e-15)
             length = max(full[k + 1] - full[k], 0.0)
             ph, _ = _arc_end(params, structure, k, phi, v, frac * length)
             if abs(structure.modes[k]) == TORQUE_ARC:
@@ -677,11 +680,17 @@ def refine_torque_times(params: Mapping[str, float], structure: ConstrainedStruc
         full, margins, _ = out
         return np.concatenate([np.diff(full), margins])
 
-    best = minimize(objective, times[free_times], method="SLSQP",
-                    bounds=[(0.0, tf)] * int(free_times.sum()),
-                    constraints=({"type": "ineq", "fun": feasibility},),
-                    options={"maxiter": 500, "ftol": 1e-14})
-    out = run(best.x)
+    x = times[free_times]
+    for _ in range(3):
+        # SLSQP can stop on a failed line search far from stationarity; a restart
+        # from where it stopped rebuilds its quasi-Newton matrix.
+        best = minimize(objective, x, method="SLSQP", bounds=[(0.0, tf)] * x.size,
+                        constraints=({"type": "ineq", "fun": feasibility},),
+                        options={"maxiter": 500, "ftol": 1e-14})
+        x = best.x
+        if best.success:
+            break
+    out = run(x)
     return (times, float("nan")) if out is None else (out[0], float(out[2]))
 
 

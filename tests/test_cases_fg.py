@@ -15,6 +15,13 @@ DOPRI5 at rtol 1e-11; measured against the switching-time optimum it agrees
 to 1e-11 relative (tf = 0.5 s and 1 s).  The tests use 1e-8.  The grid
 transcription (120 intervals) is below the optimum by 0.2-2 %, so it is
 only required never to exceed the indirect optimum by more than 1e-3.
+Case G: the constant-bound optimum meets its closed-form bound to 7e-11
+(tested 1e-9) and the grid transcription (60 intervals) to 1.6e-5 (its
+sampled bound is exceeded by 1.5e-4 rad); the torque-limited optimum
+meets the switching-time direct optimum to 1e-12 (tested 1e-3 as the
+issue asks, and its measured value to 1e-8), while the grid transcription,
+whose piecewise-constant stiffness cannot follow tau_J_max/|phi|, is 6.6 %
+below and is only required not to exceed it.
 """
 
 from __future__ import annotations
