@@ -629,7 +629,8 @@ def best_constant_stiffness(params: Mapping[str, float], tf: float | None = None
 
 @dataclass(frozen=True)
 class StiffnessSolution:
-    """A solved case F or G, with the interface of ``CaseSolution``.
+    """A solved case F, with the interface of ``CaseSolution`` (case G:
+    :class:`.stiffness_constrained.ConstrainedSolution`).
 
     Attributes
     ----------
@@ -709,6 +710,9 @@ class StiffnessSolution:
 def solve_stiffness_case(case: str, params: Mapping[str, Any], verbose: int = 0):
     """Solve case F or G.
 
+    Returns a :class:`StiffnessSolution` (F) or a
+    :class:`.stiffness_constrained.ConstrainedSolution` (G).
+
     * F: indirect (multiple shooting, continuation in ``tf``, see the module
       docstring).
     * G: indirect, seeded and cross-checked by the direct transcription
@@ -744,7 +748,10 @@ def solve_g(params: Mapping[str, Any], n_intervals: int = G_INTERVALS,
     intervals, the bound sampled :data:`G_SAMPLES` times per interval) is
     always computed: it seeds the arc structure of the torque-limited spring
     and is kept in ``solution.direct``.  The MPBVP and its checks are those
-    of :func:`.stiffness_constrained.solve_constrained`.
+    of :func:`.stiffness_constrained.solve_constrained`.  If they fail, the
+    case-F optimum (:func:`solve_f`) is solved with the case-G kernels and
+    checked against the bound: where the bound is inactive it is the case-G
+    optimum.
 
     Returns
     -------
@@ -753,9 +760,23 @@ def solve_g(params: Mapping[str, Any], n_intervals: int = G_INTERVALS,
         :func:`.stiffness_constrained.check_pontryagin_g` passed.
     """
     from .direct_stiffness import solve_direct
-    from .stiffness_constrained import solve_constrained
+    from .stiffness_constrained import FREE, ConstrainedStructure, solve_constrained
 
     started = time.perf_counter() if started is None else started
     direct = solve_direct("G", params, n_intervals=n_intervals, samples=G_SAMPLES,
                           starts=G_STARTS)
-    return solve_constrained(params, direct, verbose=verbose, started=started)
+    solution = solve_constrained(params, direct, verbose=verbose, started=started)
+    if solution.result.success:
+        return solution
+    # The bound may be inactive (short tf): then the case-F optimum, solved again
+    # with the case-G kernels and checked against the bound, is the case-G optimum.
+    step, _ = solve_f({k: v for k, v in params.items() if k not in ("phi_max", "tau_J_max")},
+                      verbose=verbose)
+    if not step.result.success:
+        return solution
+    free = ConstrainedStructure(step.structure.signs, step.structure.stiff,
+                                (FREE,) * step.structure.n_arcs, step.structure.kinds)
+    unconstrained = solve_constrained(params, direct, verbose, started,
+                                      candidates=[(free, step.result.times, np.zeros(0),
+                                                   float("nan"))])
+    return unconstrained if unconstrained.result.success else solution

@@ -365,9 +365,11 @@ def check_pontryagin_g(params: Mapping[str, float], structure: ConstrainedStruct
         problems.append(f"the bound {_bound_of(params)} is violated by {violation:.2e}")
     finite = [v for v in (worst2, worst_eta) if np.isfinite(v)]
     worst_u2 = min(finite) if finite else 0.0
+    multipliers = (f"{worst_eta:.2e} (boundary multipliers)" if np.isfinite(worst_eta)
+                   else "no boundary arc")
     message = "; ".join(problems) if problems else (
-        f"sign margins {worst1:.2e} (u1), {worst2:.2e} (K_J), {worst_eta:.2e} (boundary "
-        f"multipliers); Hamiltonian spread {spread:.2e}; bound excess {violation:.2e}")
+        f"sign margins {worst1:.2e} (u1), {worst2:.2e} (K_J), {multipliers}; "
+        f"Hamiltonian spread {spread:.2e}; bound excess {violation:.2e}")
     return StiffnessCheck(not problems, message, worst1, worst_u2, spread, violation)
 
 
@@ -789,15 +791,19 @@ class ConstrainedSolution:
 
 
 def solve_constrained(params: Mapping[str, Any], direct, verbose: int = 0,
-                      started: float | None = None) -> ConstrainedSolution:
+                      started: float | None = None, candidates: list | None = None
+                      ) -> ConstrainedSolution:
     """Case G by multiple shooting, either design; ``direct`` is the direct
     transcription of the same parameters (seed of the torque case, kept as
-    the cross-check).  Never raises for a failed solve: a structure that
-    cannot be built or fails :func:`check_pontryagin_g` is returned with
-    status STRUCTURE_VIOLATED."""
+    the cross-check).  ``candidates`` (list of ``(structure, times, nu,
+    switching_objective)``) replaces the design's own seeds.  Never raises
+    for a failed solve: a structure that cannot be built or fails
+    :func:`check_pontryagin_g` is returned with status STRUCTURE_VIOLATED."""
     started = time.perf_counter() if started is None else started
     params = dict(params)
-    if _bound_of(params) == "phi_max":
+    if candidates is not None:
+        pass
+    elif _bound_of(params) == "phi_max":
         try:
             structure, times, nu = constant_bound_representative(params)
         except ValueError as exc:

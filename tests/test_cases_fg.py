@@ -326,3 +326,19 @@ def test_g_torque_limit_indirect_optimum_stiffens_along_the_limit(g_torque):
     best_constant = constant_stiffness_bound(TAU, TAU["KJ_min"])
     assert best_constant == pytest.approx(5.4721359550, rel=1e-10)
     assert sol.objective > 1.27 * best_constant
+
+
+def test_g_inactive_bound_returns_the_case_f_optimum():
+    """tf = 0.2 s: the case-F optimum deflects by at most 0.108 rad < phi_max, so it
+    is the case-G optimum (solved again with the G kernels and checked, bound
+    included); with tau_J_max = 10 N m it would exceed the torque limit, and the
+    solve fails instead of reporting it."""
+    short = solve_stiffness_case("G", {**G, "tf": 0.2})
+    assert short.result.success, short.result.message
+    assert short.check.ok and short.boundary_arcs == []
+    assert short.check.max_violation < -0.09
+    assert short.objective == pytest.approx(2.2247400976, rel=1e-9)
+    violated = solve_stiffness_case("G", {**TAU, "tf": 0.2})
+    assert not violated.result.success
+    assert violated.result.status.name == "STRUCTURE_VIOLATED"
+    assert "tau_J_max is violated" in violated.result.message
