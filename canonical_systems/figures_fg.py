@@ -7,7 +7,7 @@ characteristics ``tau_J = K_J phi`` of several presets between ``KJ_min``
 and ``KJ_max`` inside the admissible region and overlay the optimal case-G
 trajectories in the ``(phi, tau_J)`` plane: the indirect optimum with free
 stiffness (:func:`.stiffness.solve_g`, solid), the direct transcription of
-the same problem (:mod:`.direct_stiffness`, thin) and the best constant
+the same problem (:mod:`.direct_stiffness`, dotted) and the best constant
 stiffness (direct, dashed).
 
 Parameters: ``data/params/G.toml`` (``phi_max``) and, for the right panel,
@@ -117,7 +117,7 @@ def _draw(data: dict[str, Any]):
         ax.set_xlabel(r"deflection $\varphi = \theta - q$ [rad]")
         ax.set_ylabel(r"joint torque $\tau_J = K_J \varphi$ [N m]")
         ax.grid(True, alpha=0.3)
-        ax.legend(loc=place, fontsize="small")
+        ax.legend(loc=place, fontsize="x-small")
 
     overlay(left, data["phi_indirect"], data["phi_free"], data["phi_const"],
             f"constant $K_J$ = {p_phi['KJ_max']:g}",
@@ -127,7 +127,7 @@ def _draw(data: dict[str, Any]):
     best_K = float(data["tau_const"].K[0])
     overlay(right, data["tau_indirect"], data["tau_free"], data["tau_const"],
             f"best constant $K_J$ = {best_K:g}",
-            "upper left")
+            "lower right")
     right.set_title(f"torque-limited spring $|K_J \\varphi| \\leq$ {tau_max:g} N m "
                     "(Fig. 6 right)", fontsize="medium")
     right.set_ylim(-1.35 * tau_max, 1.35 * tau_max)
