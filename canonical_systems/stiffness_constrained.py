@@ -65,6 +65,8 @@ __all__ = [
 V_ENTRY = 0.0
 #: Arcs shorter than this (s) are dropped from a torque-limited structure.
 MIN_ARC = 1e-7
+#: Torque arcs inserted into one structure at most (:func:`_insert_torque_arcs`).
+MAX_REPAIRS = 3
 #: Relative margin of :func:`structure_from_grid`: a grid stiffness this far below
 #: KJ_max, and this far above KJ_min or this close to the torque limit, is read as
 #: a torque boundary arc.
@@ -134,7 +136,8 @@ class ConstrainedStructure:
 
 
 def _bound_of(params: Mapping[str, float]) -> str:
-    """``"tau_J_max"`` if given (it takes precedence, as in the direct method), else ``"phi_max"``."""
+    """``"tau_J_max"`` if given (it takes precedence, as in the direct method),
+    else ``"phi_max"``."""
     return "tau_J_max" if "tau_J_max" in params else "phi_max"
 
 
@@ -815,15 +818,22 @@ def solve_constrained(params: Mapping[str, Any], direct, verbose: int = 0,
             return _unbuilt(params, direct, "; ".join(failures), started)
     best = None
     for structure, times, nu, switching_objective in candidates:
-        if verbose:
-            print(f"  case G structure: {structure.label()}")
-        result = sh.solve(constrained_problem(params, structure, times, nu),
-                          shooting_method(params, times))
-        check = None
-        if result.success:
+        for _ in range(MAX_REPAIRS + 1):
+            if verbose:
+                print(f"  case G structure: {structure.label()}")
+            result = sh.solve(constrained_problem(params, structure, times, nu),
+                              shooting_method(params, times))
+            check = None
+            if not result.success:
+                break
             check = check_pontryagin_g(params, structure, result)
-            if not check.ok:
-                result = _violated(result, check.message)
+            if check.ok:
+                break
+            result = _violated(result, check.message)
+            repaired = _insert_torque_arcs(params, structure, result)
+            if repaired is None:
+                break
+            structure, times, switching_objective = repaired
         value = float(result.sol(result.final_time)[2]) if result.sol is not None else -np.inf
         if verbose:
             print(f"    {result.status_name}, qdot(tf) = {value:.10g}")
@@ -837,6 +847,46 @@ def solve_constrained(params: Mapping[str, Any], direct, verbose: int = 0,
     return ConstrainedSolution("G", params, structure, result, check, direct,
                                time.perf_counter() - started,
                                [f"arc structure {structure.label()}"], switching_objective)
+
+
+def _insert_torque_arcs(params, structure: ConstrainedStructure, result: sh.SolveResult,
+                        n_points: int = 4001):
+    """Structure repair of the torque-limited design: a torque arc on every
+    ``KJ_max`` arc of ``result`` where ``|K phi|`` exceeds ``tau_J_max``
+    (between the first and the last excess), switching times refined again.
+
+    Returns
+    -------
+    (structure, times, switching_objective) or None
+        None if no ``KJ_max`` arc violates the bound (or without torque limit).
+    """
+    if _bound_of(params) != "tau_J_max":
+        return None
+    signs, stiff, modes, starts = [], [], [], []
+    inserted = False
+    for k in range(structure.n_arcs):
+        t = _arc_samples(result.times, k, n_points)
+        y = result.sol(t)
+        phi = y[0] - y[1]
+        arc = (structure.signs[k], structure.stiff[k], structure.modes[k])
+        over = np.flatnonzero(params["KJ_max"] * np.abs(phi) > params["tau_J_max"])
+        if structure.modes[k] != FREE or structure.stiff[k] != 1 or over.size == 0:
+            signs.append(arc[0]), stiff.append(arc[1]), modes.append(arc[2])
+            starts.append(result.times[k])
+            continue
+        inserted = True
+        s = int(np.sign(phi[over[0]]))
+        pieces = [(arc, result.times[k]), ((arc[0], 0, TORQUE_ARC * s), t[over[0]]),
+                  (arc, t[over[-1]])]
+        for (sign, level, mode), start in pieces:
+            signs.append(sign), stiff.append(level), modes.append(mode), starts.append(start)
+    if not inserted:
+        return None
+    times = np.append(starts, result.times[-1])
+    structure, times = _torque_structure(np.array(signs), np.array(stiff), np.array(modes), times)
+    times, value = refine_torque_times(params, structure, times)
+    structure, times = _torque_structure(structure.signs, structure.stiff, structure.modes, times)
+    return structure, times, value
 
 
 def _torque_candidates(params, direct) -> tuple[list, list[str]]:

@@ -215,7 +215,8 @@ def test_g_boundary_arcs_are_the_canonical_system_of_the_augmented_hamiltonian(s
         return H(yy, u1, KK) + eta * (TAU["tau_J_max"] - s * KK * (yy[0] - yy[1]))
 
     eps = 1e-6
-    assert (L_tau(y_tau, K + eps) - L_tau(y_tau, K - eps)) / (2 * eps) == pytest.approx(0.0, abs=1e-8)
+    dL_dK = (L_tau(y_tau, K + eps) - L_tau(y_tau, K - eps)) / (2 * eps)
+    assert dL_dK == pytest.approx(0.0, abs=1e-8)
     grad = _gradient(L_tau, y_tau)
     out = _kernel_rhs(s * 2, -1, TAU["KJ_min"], y_tau, TAU)
     np.testing.assert_allclose(out[:3], grad[3:], atol=1e-8)
@@ -328,17 +329,22 @@ def test_g_torque_limit_indirect_optimum_stiffens_along_the_limit(g_torque):
     assert sol.objective > 1.27 * best_constant
 
 
-def test_g_inactive_bound_returns_the_case_f_optimum():
+def test_g_short_horizon_starts_from_the_case_f_optimum():
     """tf = 0.2 s: the case-F optimum deflects by at most 0.108 rad < phi_max, so it
-    is the case-G optimum (solved again with the G kernels and checked, bound
-    included); with tau_J_max = 10 N m it would exceed the torque limit, and the
-    solve fails instead of reporting it."""
+    is the case-G optimum of the constant bound (solved again with the G kernels
+    and checked, bound included).  Under tau_J_max = 10 N m it exceeds the torque
+    limit (K phi up to 10.84 N m on its KJ_max arc); the repair inserts a torque
+    arc there and the result passes every check (measured 2.2108006496 rad/s,
+    below the unconstrained 2.2247400976)."""
     short = solve_stiffness_case("G", {**G, "tf": 0.2})
     assert short.result.success, short.result.message
     assert short.check.ok and short.boundary_arcs == []
     assert short.check.max_violation < -0.09
     assert short.objective == pytest.approx(2.2247400976, rel=1e-9)
-    violated = solve_stiffness_case("G", {**TAU, "tf": 0.2})
-    assert not violated.result.success
-    assert violated.result.status.name == "STRUCTURE_VIOLATED"
-    assert "tau_J_max is violated" in violated.result.message
+    limited = solve_stiffness_case("G", {**TAU, "tf": 0.2})
+    assert limited.result.success, limited.result.message
+    assert limited.check.ok and limited.check.max_violation < 1e-9
+    assert limited.structure.label() == "(+,min) |u2 (+,max) |tj (+,tau+) |tj (+,max)"
+    assert limited.objective == pytest.approx(2.2108006496, rel=1e-8)
+    assert limited.objective < short.objective
+
