@@ -35,10 +35,11 @@ from typing import Any, Callable, Mapping
 import numpy as np
 import numpy.typing as npt
 from scipy.integrate import solve_ivp
-from scipy.optimize import brentq
+from scipy.optimize import brentq, minimize
 
 import shooting as sh
 
+from .direct_stiffness import _dense, interval_map, simulate_grid
 from .stiffness import STATE_NAMES, StiffnessCheck, _arc_samples, _violated, shooting_method
 from .stiffness_constrained_kernels import (CONTINUITY, DEFLECTION_ARC, DEFLECTION_ENTRY,
                                             DEFLECTION_EXIT, FREE, HEADER, KIND_SIZES,
@@ -414,12 +415,6 @@ def constant_stiffness_bound(params: Mapping[str, float], K: float) -> float:
     return float(params["umax"] + params["tau_J_max"] / np.sqrt(K * params["M"]))
 
 
-def _free_arc(phi, v, u, w, tau):
-    """``(phi, qdot)`` after ``tau`` at constant ``u1 = u`` and ``sqrt(K/M) = w`` (exact)."""
-    c, s = np.cos(w * tau), np.sin(w * tau)
-    return c * phi + s / w * (u - v), u + w * s * phi - c * (u - v)
-
-
 def constant_bound_representative(params: Mapping[str, float], v_entry: float = V_ENTRY,
                                   max_pumps: int = 20
                                   ) -> tuple[ConstrainedStructure, np.ndarray, np.ndarray]:
@@ -433,7 +428,8 @@ def constant_bound_representative(params: Mapping[str, float], v_entry: float = 
     ``(umax - v_entry) M / (KJ_max phi_max)``); the launch, a quarter period
     at ``u1 = umax``.  ``n`` is the least number of pumping arcs for which a
     ``tau1`` exists that keeps ``|phi| <= phi_max``; ``t0`` then fixes the
-    launch at ``tf - T/4``.  The guesses are exact.
+    launch at ``tf - T/4``.  The guess solves the MPBVP up to the integration
+    tolerance of :func:`simulated_guess`.
 
     Returns
     -------
@@ -457,9 +453,9 @@ def constant_bound_representative(params: Mapping[str, float], v_entry: float = 
     target = np.hypot(umax - v_entry, w * phi_max)
 
     def last_radius(tau1, n):
-        phi, v = _free_arc(0.0, 0.0, umax * (-1) ** n, w, tau1)
+        phi, v = interval_map(0.0, 0.0, umax * (-1) ** n, K, M, tau1)
         for j in range(1, n):
-            phi, v = _free_arc(phi, v, umax * (-1) ** (n - j), w, half)
+            phi, v = interval_map(phi, v, umax * (-1) ** (n - j), K, M, half)
         return np.hypot(umax - v, w * phi), (phi, v)
 
     def feasible(tau1, n):
@@ -467,9 +463,10 @@ def constant_bound_representative(params: Mapping[str, float], v_entry: float = 
         phi, v = 0.0, 0.0
         for j, length in enumerate([tau1] + [half] * (n - 1)):
             sign = (-1) ** (n - j)
-            if np.max(np.abs(_free_arc(phi, v, umax * sign, w, grid * length)[0])) > phi_max:
+            swing = interval_map(phi, v, umax * sign, K, M, grid * length)[0]
+            if np.max(np.abs(swing)) > phi_max:
                 return False
-            phi, v = _free_arc(phi, v, umax * sign, w, length)
+            phi, v = interval_map(phi, v, umax * sign, K, M, length)
         return True
 
     for n in range(1, max_pumps + 1):
@@ -486,9 +483,9 @@ def constant_bound_representative(params: Mapping[str, float], v_entry: float = 
     _, (phi, v) = last_radius(tau1, n)
     # Last arc: first time phi = phi_max while phi rises (the entry).
     grid = np.linspace(0.0, 2 * half, 2001)
-    rise = _free_arc(phi, v, umax, w, grid)[0] - phi_max
+    rise = interval_map(phi, v, umax, K, M, grid)[0] - phi_max
     first = int(np.argmax(rise >= 0.0))
-    tau_last = brentq(lambda x: _free_arc(phi, v, umax, w, x)[0] - phi_max,
+    tau_last = brentq(lambda x: interval_map(phi, v, umax, K, M, x)[0] - phi_max,
                       grid[max(first - 1, 0)], grid[first])
     t_exit = tf - 0.5 * half
     t_entry = t_exit - (umax - v_entry) / (w * w * phi_max)
@@ -527,8 +524,6 @@ def structure_from_grid(params: Mapping[str, float], t: npt.ArrayLike, u: npt.Ar
     point, an arc with the new ``u1`` and the old stiffness is inserted over
     the last half of the interval before.
     """
-    from .direct_stiffness import _dense, simulate_grid
-
     t, u, K = (np.asarray(a, dtype=float) for a in (t, u, K))
     kmin, kmax = params["KJ_min"], params["KJ_max"]
     nodes = simulate_grid(u, K, float(t[-1]), params["M"])
@@ -605,7 +600,7 @@ def _arc_end(params, structure, k, phi, v, tau):
         a = np.sign(structure.modes[k]) * params["tau_J_max"] / params["M"]
         return _torque_arc(phi, v, u, a, tau)
     K = params["KJ_max"] if structure.stiff[k] else params["KJ_min"]
-    return _free_arc(phi, v, u, np.sqrt(K / params["M"]), tau)
+    return interval_map(phi, v, u, K, params["M"], tau)
 
 
 def refine_torque_times(params: Mapping[str, float], structure: ConstrainedStructure,
@@ -627,8 +622,6 @@ def refine_torque_times(params: Mapping[str, float], structure: ConstrainedStruc
     objective : float
         ``qdot(tf)`` (rad/s) at these times (NaN if a junction event is missed).
     """
-    from scipy.optimize import minimize
-
     times = np.asarray(times, dtype=float)
     tf, tau_max, umax = float(times[-1]), params["tau_J_max"], params["umax"]
     frac = (np.arange(samples) + 0.5) / samples
