@@ -38,8 +38,8 @@ from scipy.integrate import solve_ivp
 import shooting as sh
 
 from .parameters import validate_parameters
-from .qa_joint_kernels import (CONTACT_LOWER, CONTACT_UPPER, N_HEAD, SATURATION, SWITCH,
-                               qa_boundary, qa_interior, qa_rhs, simulate)
+from .qa_joint_kernels import (BOUNDARY_CONTROL, CONTACT_LOWER, CONTACT_UPPER, N_HEAD,
+                               SATURATION, SWITCH, qa_boundary, qa_interior, qa_rhs, simulate)
 
 DEG = np.pi / 180.0
 #: Commanded motor speeds of the sweeps (Figs. 7, 8) [rad/s]: 65..200 deg/s.
@@ -52,6 +52,17 @@ ADJOINT_NAMES = tuple(f"lambda{i}" for i in range(1, 6))
 #: exp(rho t) with rho the fastest motor pole, so one segment amplifies
 #: errors by at most e^SEGMENT_SPAN.
 SEGMENT_SPAN = 5.0
+#: Tolerance of the maximum principle, relative to ``max_t sum_i |lam_i f_i|``
+#: (the scale of ``H``): the largest admissible gain of ``H`` over the arc's
+#: command, the spread of ``H`` and ``-eta``.  The converged extremals have
+#: gaps and spreads at rounding level (below 1e-10: dense output of DOPRI5 at
+#: rtol 1e-10 and a shooting residual of 1e-9); 1e-6 leaves a margin of 1e4
+#: while a wrong structure shows gaps of 1e-3..1e-2.
+H_GAP_TOL = 1e-6
+#: Largest excursion of an arc out of its torque mode (``tau_md`` beyond the
+#: limit on an unsaturated arc, ``|u_b| > umax`` on a boundary-control arc),
+#: relative to ``tau_max`` or ``umax``.
+MODE_TOL = 1e-6
 #: Relative closeness to the bound at which a deflection maximum is a contact.
 CONTACT_RTOL = 1e-4
 #: lam* vanishes at t_b (measured -5e-6 of max|lam*| = 1/M there, from the
@@ -133,7 +144,8 @@ class Simulation:
 
 
 def simulate_command(params: Mapping[str, Any], times: npt.ArrayLike, signs: npt.ArrayLike,
-                     dt: float = 2e-4, adjust: bool | None = None) -> Simulation:
+                     dt: float = 2e-4, adjust: bool | None = None,
+                     levels: npt.ArrayLike | None = None) -> Simulation:
     """Simulate the QA joint from rest under ``u = signs[k] umax`` on ``[times[k], times[k+1]]``.
 
     Parameters
@@ -143,19 +155,23 @@ def simulate_command(params: Mapping[str, Any], times: npt.ArrayLike, signs: npt
     times : array_like, shape (N + 1,)
         Non-decreasing arc boundaries from 0 to ``tf`` [s].
     signs : array_like, shape (N,)
-        Command signs.
+        Commands as fractions of ``umax`` (``+-1`` for a bang-bang command).
     dt : float
         Largest RK4 step [s].
     adjust : bool, optional
         Ideal stiffness adjuster (default ``params["adjust_stiffness"]``).
+    levels : array_like, shape (N,), optional
+        ``+-1`` on boundary-control arcs (``u = u_b(x)`` holds
+        ``tau_md = levels[k] tau_max``), 0 elsewhere (default: none).
     """
     times = np.asarray(times, dtype=np.float64)
+    signs = np.asarray(signs, dtype=np.float64)
+    levels = np.zeros(signs.size) if levels is None else np.asarray(levels, dtype=np.float64)
     if adjust is None:
         adjust = bool(params.get("adjust_stiffness", False))
     steps = np.maximum(1, np.ceil(np.diff(times) / dt)).astype(np.int64)
     traj = np.empty((int(steps.sum()) + 1, 8))
-    info = simulate(times, np.asarray(signs, dtype=np.float64), simulation_constants(params),
-                    steps, int(adjust), traj)
+    info = simulate(times, signs, levels, simulation_constants(params), steps, int(adjust), traj)
     return Simulation(t=traj[:, 0].copy(), x=traj[:, 1:6].T.copy(), sigma=traj[:, 6].copy(),
                       tau_md=traj[:, 7].copy(), violation=float(info[0]),
                       t_b=float(info[1]) if info[1] >= 0 else float("nan"),
@@ -171,11 +187,13 @@ class QAStructure:
     Attributes
     ----------
     signs : tuple of int, length N
-        Command sign per arc.
+        Command sign per arc; ``BOUNDARY_CONTROL`` (0) for a boundary-control
+        arc of the torque limit (``u = u_b(x)``, ``tau_md = sats[k] tau_max``).
     sats : tuple of int, length N
         0 unsaturated PD torque, +-1 torque held at +-tau_max.
     kinds : tuple of int, length N - 1
-        Interior points: ``SWITCH`` (0), ``SATURATION`` (2), contact +-1.
+        Interior points: ``SWITCH`` (0, also the junctions of a
+        boundary-control arc), ``SATURATION`` (2), contact +-1.
     """
 
     signs: tuple[int, ...]
@@ -186,9 +204,13 @@ class QAStructure:
         n = len(self.signs)
         if len(self.sats) != n or len(self.kinds) != n - 1:
             raise ValueError("sats needs one entry per arc, kinds one per interior point")
+        for k, (sign, sat) in enumerate(zip(self.signs, self.sats)):
+            if sign == BOUNDARY_CONTROL and sat not in (1, -1):
+                raise ValueError(f"arc {k}: a boundary-control arc needs sats = +-1")
         for k, kind in enumerate(self.kinds):
             if kind == SWITCH and self.signs[k] == self.signs[k + 1]:
-                raise ValueError(f"interior point {k + 1} is a switch without a sign change")
+                raise ValueError(f"interior point {k + 1} is a switch without a change of "
+                                 f"the command")
             if kind == SATURATION and (self.signs[k] != self.signs[k + 1]
                                        or self.sats[k] == self.sats[k + 1]):
                 raise ValueError(f"interior point {k + 1}: a saturation junction changes the "
@@ -197,6 +219,11 @@ class QAStructure:
     @property
     def n_arcs(self) -> int:
         return len(self.signs)
+
+    @property
+    def boundary_control_arcs(self) -> tuple[int, ...]:
+        """Indices of the boundary-control arcs."""
+        return tuple(k for k, sign in enumerate(self.signs) if sign == BOUNDARY_CONTROL)
 
     @property
     def n_contacts(self) -> int:
@@ -239,6 +266,19 @@ def hamiltonian_numpy(y: npt.NDArray[np.float64], u: float, params: Mapping[str,
     tau = np.clip(KD * (u - x[2]) + KP * (x[0] - x[1]), -params["tau_max"], params["tau_max"])
     f = np.array([u, x[2], (tau - tau_j) / B, x[4], tau_j / M])
     return lam * f if terms else float(lam @ f)
+
+
+def arc_command(y: npt.NDArray[np.float64], sign: int, sat: int,
+                params: Mapping[str, Any]) -> npt.NDArray[np.float64]:
+    """The command ``u`` [rad/s] of an arc along states ``y``, shape (10, m) -> (m,).
+
+    ``sign umax`` on a bang arc, ``u_b(x) = thetadot + (sat tau_max - KP (theta_d -
+    theta)) / KD`` on a boundary-control arc (``sign = 0``).
+    """
+    y = np.asarray(y, dtype=float)
+    if sign != BOUNDARY_CONTROL:
+        return np.full(y.shape[1:], sign * params["umax"])
+    return y[2] + (sat * params["tau_max"] - params["KP"] * (y[0] - y[1])) / params["KD"]
 
 
 def structure_from_simulation(params: Mapping[str, Any], times: npt.ArrayLike,
@@ -401,6 +441,15 @@ class MaximumPrincipleCheck:
         ``max |phi| - sigma`` [rad].
     min_multiplier : float
         Smallest contact multiplier (must be >= 0).
+    min_eta : float
+        Smallest multiplier of the mixed constraint ``tau_md = s tau_max`` on
+        the boundary-control arcs, ``min(s sigma_unsat, -s lam1) / KD``,
+        scaled by ``umax / max_t sum_i |lam_i f_i|`` (must be >= 0; 0 without
+        such arcs).
+    gaps : list of (float, float, int, int)
+        Where the command fails to maximise ``H`` by more than the tolerance:
+        ``(start, end, arc, level)`` with ``level = +-1`` when the best
+        candidate is the kink ``tau_md = level tau_max`` (0 for ``+-umax``).
     """
 
     ok: bool
@@ -409,100 +458,192 @@ class MaximumPrincipleCheck:
     hamiltonian_spread: float
     max_violation: float
     min_multiplier: float
+    min_eta: float = 0.0
+    gaps: list[tuple[float, float, int, int]] = field(default_factory=list)
 
 
-def _candidate_controls(y: npt.NDArray[np.float64], params: Mapping[str, Any]) -> list[float]:
+def _candidate_controls(y: npt.NDArray[np.float64], params: Mapping[str, Any]
+                        ) -> list[tuple[float, int]]:
+    """Admissible maximiser candidates of ``H(u)`` at ``y``: ``(u, level)`` pairs.
+
+    ``H(u)`` is piecewise linear with kinks where ``tau_md = level tau_max``;
+    its maximum over ``[-umax, umax]`` is at ``+-umax`` (level 0) or a kink.
+    """
     umax, KP, KD, tau_max = params["umax"], params["KP"], params["KD"], params["tau_max"]
     base = -KD * y[2] + KP * (y[0] - y[1])
-    cands = [-umax, umax]
-    for level in (-tau_max, tau_max):
-        u = (level - base) / KD
+    cands = [(-umax, 0), (umax, 0)]
+    for level in (-1, 1):
+        u = (level * tau_max - base) / KD
         if -umax < u < umax:
-            cands.append(u)
+            cands.append((u, level))
     return cands
+
+
+def _runs(flags: npt.NDArray[np.bool_]) -> list[tuple[int, int]]:
+    """Index ranges ``[i, j)`` of the runs of True in a boolean vector."""
+    edges = np.diff(np.concatenate([[0], flags.astype(int), [0]]))
+    return list(zip(np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]))
 
 
 def check_maximum_principle(params: Mapping[str, Any], structure: QAStructure,
                             result: sh.SolveResult, n_points: int = 3001,
-                            h_tol: float = 1e-6, constraint_tol: float = 1e-8
+                            h_tol: float = H_GAP_TOL, constraint_tol: float = 1e-8
                             ) -> MaximumPrincipleCheck:
     """Sample the extremal strictly inside every arc and test Pontryagin's conditions.
 
     The command of each arc must maximise ``H`` over ``[-umax, umax]``; since
     ``H(u)`` is piecewise linear with kinks where ``|tau_md| = tau_max``, the
-    maximum is at ``+-umax`` or a kink, so those candidates suffice.
+    maximum is at ``+-umax`` or a kink, so those candidates suffice.  On top:
+    every arc stays in its torque mode (a boundary-control arc keeps
+    ``|u_b| <= umax``), the multipliers ``eta`` of the boundary-control arcs
+    and ``mu`` of the contacts are non-negative, ``H`` is constant and the
+    deflection bound holds.
     """
+    umax, KP, KD, B, tau_max = (params[k] for k in ("umax", "KP", "KD", "B", "tau_max"))
     times = result.times
     tf = times[-1]
-    gaps, hs, scales, sat_errors = [], [], [], []
+    samples = []
     for k in range(structure.n_arcs):
         a, b = times[k], times[k + 1]
         m = max(8, int(n_points * (b - a) / tf))
         t = a + (b - a) * (np.arange(m) + 0.5) / m
-        y = result.sol(t)
-        u_arc = structure.signs[k] * params["umax"]
-        tau_md = (params["KD"] * (u_arc - y[2]) + params["KP"] * (y[0] - y[1]))
-        tau_md = tau_md / params["tau_max"]
-        if structure.sats[k] == 0:
-            sat_errors.append(float(np.max(np.abs(tau_md))) - 1.0)
+        samples.append((t, result.sol(t)))
+    scale = 1e-300
+    for k, (t, y) in enumerate(samples):
+        u_arc = arc_command(y, structure.signs[k], structure.sats[k], params)
+        for j in range(t.size):
+            terms = hamiltonian_numpy(y[:, j], u_arc[j], params, terms=True)
+            scale = max(scale, float(np.sum(np.abs(terms))))
+    hs, mode_errors, etas, gaps, worst = [], [0.0], [], [], -np.inf
+    for k, (t, y) in enumerate(samples):
+        sign, sat = structure.signs[k], structure.sats[k]
+        u_arc = arc_command(y, sign, sat, params)
+        tau_md = (KD * (u_arc - y[2]) + KP * (y[0] - y[1])) / tau_max
+        if sign == BOUNDARY_CONTROL:
+            mode_errors.append(float(np.max(np.abs(u_arc))) / umax - 1.0)
+            sigma_unsat = y[5] + KD / B * y[7]
+            etas.append(float(np.min(np.minimum(sat * sigma_unsat, -sat * y[5]))) * umax / scale)
+        elif sat == 0:
+            mode_errors.append(float(np.max(np.abs(tau_md))) - 1.0)
         else:
-            sat_errors.append(1.0 - float(np.min(structure.sats[k] * tau_md)))
-        for j in range(m):
-            h_arc = hamiltonian_numpy(y[:, j], u_arc, params)
-            scales.append(float(np.sum(np.abs(hamiltonian_numpy(y[:, j], u_arc, params,
-                                                                   terms=True)))))
-            h_best = max(hamiltonian_numpy(y[:, j], u, params)
-                         for u in _candidate_controls(y[:, j], params))
-            gaps.append(h_best - h_arc)
+            mode_errors.append(1.0 - float(np.min(sat * tau_md)))
+        gap = np.empty(t.size)
+        level = np.zeros(t.size, dtype=int)
+        for j in range(t.size):
+            h_arc = hamiltonian_numpy(y[:, j], u_arc[j], params)
+            h_best, level[j] = max((hamiltonian_numpy(y[:, j], u, params), lev)
+                                   for u, lev in _candidate_controls(y[:, j], params))
+            gap[j] = (h_best - h_arc) / scale
             hs.append(h_arc)
+        worst = max(worst, float(np.max(gap)))
+        for i, j in _runs(gap > h_tol):
+            best = level[i + int(np.argmax(gap[i:j]))]
+            gaps.append((float(t[i]), float(t[j - 1]), k, int(best)))
     hs = np.array(hs)
-    scale = max(max(scales), 1e-300)
-    worst = float(np.max(gaps)) / scale
     spread = float((hs.max() - hs.min()) / scale)
     tt = np.linspace(0.0, tf, 4 * n_points)
     yy = result.sol(tt)
     violation = float(np.max(np.abs(yy[1] - yy[3])) - params["sigma"])
     mu_min = float(np.min(result.parameters)) if result.parameters.size else 0.0
+    eta_min = min(etas) if etas else 0.0
     problems = []
-    if max(sat_errors) > 1e-6:
-        problems.append(f"an arc leaves its torque-saturation mode (by {max(sat_errors):.2e} "
-                        f"tau_max)")
+    if max(mode_errors) > MODE_TOL:
+        problems.append(f"an arc leaves its torque mode (by {max(mode_errors):.2e} of tau_max "
+                        f"or umax)")
     if worst > h_tol:
         problems.append(f"the command does not maximise H (gap {worst:.2e} of max|H|)")
-    if spread > 1e-6:
+    if eta_min < -h_tol:
+        problems.append(f"a boundary-control multiplier is negative ({eta_min:.2e})")
+    if spread > h_tol:
         problems.append(f"H is not constant (spread {spread:.2e})")
     if violation > constraint_tol:
         problems.append(f"the deflection bound is violated by {violation:.2e} rad")
     if mu_min < -1e-8:
         problems.append(f"a contact multiplier is negative ({mu_min:.3e})")
     message = "; ".join(problems) if problems else (
-        f"H gap {worst:.1e}, H spread {spread:.1e}, constraint margin {-violation:.1e} rad")
-    return MaximumPrincipleCheck(not problems, message, worst, spread, violation, mu_min)
+        f"H gap {worst:.1e}, H spread {spread:.1e}, min eta {eta_min:.1e}, "
+        f"constraint margin {-violation:.1e} rad")
+    return MaximumPrincipleCheck(not problems, message, worst, spread, violation, mu_min,
+                                 eta_min, gaps)
+
+
+def insert_boundary_control(structure: QAStructure, times: npt.NDArray[np.float64],
+                            gaps: list[tuple[float, float, int, int]]
+                            ) -> tuple[QAStructure, npt.NDArray[np.float64]] | None:
+    """Split the arcs where a kink of ``H(u)`` beats the command (``check.gaps``).
+
+    Each gap ``(start, end, arc, level)`` of a bang arc becomes
+    ``arc | boundary control at level | arc`` with ``SWITCH`` junctions (``lam``
+    and ``H`` continuous) at ``start`` and ``end``.  ``None`` when a gap is
+    not a kink (``+-umax`` would be better: a missing switch) or lies on a
+    boundary-control arc.
+    """
+    if not gaps or any(level == 0 or structure.signs[k] == BOUNDARY_CONTROL
+                       for _, _, k, level in gaps):
+        return None
+    signs, sats, kinds = list(structure.signs), list(structure.sats), list(structure.kinds)
+    bounds = list(times)
+    for start, end, k, level in sorted(gaps, key=lambda gap: -gap[0]):
+        signs[k:k + 1] = [signs[k], BOUNDARY_CONTROL, signs[k]]
+        sats[k:k + 1] = [sats[k], level, sats[k]]
+        kinds[k:k] = [SWITCH, SWITCH]
+        bounds[k + 1:k + 1] = [start, end]
+    return QAStructure(tuple(signs), tuple(sats), tuple(kinds)), np.array(bounds)
+
+
+def _solve_structure(params: Mapping[str, Any], structure: QAStructure,
+                     bounds: npt.NDArray[np.float64], method: sh.MultipleShooting | None,
+                     mu_guess: npt.ArrayLike = ()
+                     ) -> tuple[sh.SolveResult, MaximumPrincipleCheck | None]:
+    """Newton on one structure, guessed from its simulation; the check if it converged."""
+    levels = [sat if sign == BOUNDARY_CONTROL else 0
+              for sign, sat in zip(structure.signs, structure.sats)]
+    sim = simulate_command(params, bounds, structure.signs, dt=1e-5, adjust=False, levels=levels)
+    problem = canonical_problem(params, structure, bounds, sim, mu_guess)
+    result = sh.solve(problem, method or shooting_method(params, bounds))
+    if not result.success:
+        return result, None
+    return result, check_maximum_principle(params, structure, result)
 
 
 def solve_indirect(params: Mapping[str, Any], times: npt.ArrayLike, signs: npt.ArrayLike,
                    method: sh.MultipleShooting | None = None):
     """Method (b) started from a bang-bang command (e.g. the result of method (a)).
 
+    The structure read off the simulated command is solved first.  If its
+    extremal fails the maximum principle only because a kink of ``H(u)``
+    beats the command on some intervals, boundary-control arcs are inserted
+    there (:func:`insert_boundary_control`) and Newton runs again from the
+    simulation of the new structure; the outcome of that attempt is part of
+    the message when it does not give an extremal.
+
     Returns
     -------
     result : shooting.SolveResult
-        ``STRUCTURE_VIOLATED`` when the converged extremal fails
+        ``STRUCTURE_VIOLATED`` when no extremal passed
         :func:`check_maximum_principle`.
     structure : QAStructure
     check : MaximumPrincipleCheck or None
     """
     structure, bounds = structure_from_simulation(params, times, signs)
-    sim = simulate_command(params, bounds, structure.signs, dt=1e-5, adjust=False)
-    problem = canonical_problem(params, structure, bounds, sim)
-    result = sh.solve(problem, method or shooting_method(params, bounds))
-    if not result.success:
-        return result, structure, None
-    check = check_maximum_principle(params, structure, result)
-    if not check.ok:
-        result = replace(result, status=sh.Status.STRUCTURE_VIOLATED,
-                         message=f"STRUCTURE_VIOLATED: {check.message}. "
-                                 f"{sh.STATUS_MESSAGES[sh.Status.STRUCTURE_VIOLATED]}")
+    result, check = _solve_structure(params, structure, bounds, method)
+    if check is None or check.ok:
+        return result, structure, check
+    note = ""
+    inserted = insert_boundary_control(structure, result.times, check.gaps)
+    if inserted is not None:
+        new_structure, new_bounds = inserted
+        new_result, new_check = _solve_structure(params, new_structure, new_bounds, method,
+                                                 result.parameters)
+        if new_check is not None and new_check.ok:
+            return new_result, new_structure, new_check
+        arcs = ", ".join(f"[{gap[0]:.6g}, {gap[1]:.6g}] s" for gap in check.gaps)
+        outcome = (new_result.status.name if new_check is None
+                   else f"converged but {new_check.message}")
+        note = f" Boundary-control arcs inserted on {arcs}: {outcome}."
+    result = replace(result, status=sh.Status.STRUCTURE_VIOLATED,
+                     message=f"STRUCTURE_VIOLATED: {check.message}.{note} "
+                             f"{sh.STATUS_MESSAGES[sh.Status.STRUCTURE_VIOLATED]}")
     return result, structure, check
 
 
@@ -602,7 +743,6 @@ class QASolution:
     check: MaximumPrincipleCheck | None = None
     lam_star_min: float = float("nan")
     wall_time: float = 0.0
-    boundary_arcs: list[tuple[float, float]] = field(default_factory=list)
 
     @property
     def objective(self) -> float:
@@ -630,6 +770,15 @@ class QASolution:
         return self._interior((CONTACT_UPPER, CONTACT_LOWER))
 
     @property
+    def boundary_arcs(self) -> list[tuple[float, float]]:
+        """Boundary-control arcs of the torque limit, ``(entry, exit)`` [s]."""
+        if self.structure is None or self.result.sol is None:
+            return []
+        times = self.result.times
+        return [(float(times[k]), float(times[k + 1]))
+                for k in self.structure.boundary_control_arcs]
+
+    @property
     def saturation_junctions(self) -> list[float]:
         """Entries into and exits from motor-torque saturation [s]."""
         return self._interior((SATURATION,))
@@ -638,7 +787,8 @@ class QASolution:
         """``t``, states, adjoints, ``u`` and ``sigma`` (the switching function).
 
         ``sigma`` is ``dH/du``: ``lam1 + (KD/B) lam3`` on unsaturated arcs,
-        ``lam1`` on saturated ones.  Without a shooting solution (stiffness
+        ``lam1`` on saturated ones; on a boundary-control arc (``H`` has a
+        kink at ``u``) the slope of the unsaturated side, ``lam1 + (KD/B) lam3``.  Without a shooting solution (stiffness
         adjuster) the adjoints are the final-value problem of Appendix A on
         ``[t_b, tf]`` and NaN before ``t_b``.
         """
@@ -648,8 +798,12 @@ class QASolution:
             y = self.result.sol(t)
             arc = np.clip(np.searchsorted(self.result.times, t, side="right") - 1, 0,
                           self.structure.n_arcs - 1)
-            signs = np.asarray(self.structure.signs, float)[arc]
+            u = np.empty(t.size)
+            for k in range(self.structure.n_arcs):
+                on = arc == k
+                u[on] = arc_command(y[:, on], self.structure.signs[k], self.structure.sats[k], p)
             sats = np.asarray(self.structure.sats, float)[arc]
+            sats[np.asarray(self.structure.signs)[arc] == BOUNDARY_CONTROL] = 0.0
         else:
             sim = self.direct.simulation
             t = np.linspace(0.0, sim.t[-1], n_points)
@@ -662,13 +816,13 @@ class QASolution:
             y = np.vstack([x, lam])
             times = self.direct.times
             arc = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(self.direct.signs) - 1)
-            signs = np.asarray(self.direct.signs, float)[arc]
+            u = np.asarray(self.direct.signs, float)[arc] * p["umax"]
             tau = np.interp(t, sim.t, sim.tau_md)
             sats = np.where(np.abs(tau) >= p["tau_max"], np.sign(tau), 0.0)
         columns = {"t": t}
         for name, row in zip(STATE_NAMES + ADJOINT_NAMES, y):
             columns[name] = row
-        columns["u"] = signs * p["umax"]
+        columns["u"] = u
         columns["sigma"] = y[5] + np.where(sats == 0, p["KD"] / p["B"], 0.0) * y[7]
         return columns
 

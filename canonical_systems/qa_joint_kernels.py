@@ -7,14 +7,17 @@ States ``x = [theta_d, theta, thetadot, q, qdot]`` (indices 0..4), control
     tau_md = KD (u - thetadot) + KP (theta_d - theta),   sat at +-tau_max       (38)
     x' = [u, thetadot, (sat(tau_md) - tau_J) / B, qdot, tau_J / M]            (37)
 
-Two groups of kernels, four compiled functions in all:
+Two groups of kernels, and two helpers they share:
 
-* :func:`simulate` -- fixed-step RK4 of the model for a bang-bang command
-  (the switching-time optimisation, method (a), and all simulated curves),
-  optionally with the ideal stiffness adjuster of eq. (47).
+* :func:`simulate` -- fixed-step RK4 of the model for a piecewise command
+  (bang-bang for the switching-time optimisation, method (a); any
+  piecewise-constant command for the direct transcription; boundary-control
+  arcs for the guesses of method (b)), optionally with the ideal stiffness
+  adjuster of eq. (47).
 * :func:`qa_rhs`, :func:`qa_boundary`, :func:`qa_interior` -- the canonical
   system ``y = [x, lam]`` (10,) of the indirect method (b) with the generic
   signatures of :mod:`shooting.signatures`.
+* :func:`boundary_command`, :func:`hamiltonian` -- ``u_b(x)`` and ``H`` on an arc.
 
 Constants ``c`` of the canonical kernels (built by
 :func:`canonical_systems.qa_joint.pack_constants`)::
@@ -24,9 +27,14 @@ Constants ``c`` of the canonical kernels (built by
 
 ``sign_k`` is the command ``u = sign_k umax`` of arc ``k``; ``sat_k`` is 0
 (PD torque unsaturated) or ``+-1`` (motor torque held at ``+-tau_max``).
-``kind_k`` of interior point ``k``: 0 a control switch (H continuous), 2 a
-saturation junction (``tau_md = +-tau_max``, same command on both sides),
-``+-1`` a contact point of ``+-phi <= sigma`` (order 2: ``S = S' = 0`` and
+``sign_k = 0`` marks a *boundary-control arc* of the torque limit: the
+command sits at the kink of ``H(u)``,
+``u = u_b(x) = thetadot + (sat_k tau_max - KP (theta_d - theta)) / KD``, so
+that ``tau_md = sat_k tau_max`` exactly (docs/qa_joint.md, section 3).
+``kind_k`` of interior point ``k``: 0 a control switch or a junction of a
+boundary-control arc (``lam`` and ``H`` continuous), 2 a saturation junction
+(``tau_md = +-tau_max``, same command on both sides), ``+-1`` a contact
+point of ``+-phi <= sigma`` (order 2: ``S = S' = 0`` and
 ``lam(t+) = lam(t-) + mu s (e2 - e4)``, ``mu >= 0`` an unknown parameter).
 
 The adjoints are ``lam' = -dH/dx`` of ``H = lam^T f`` (eq. 39, corrected in
@@ -39,6 +47,14 @@ docs/errata.md, entries 15-17)::
     lam5' = -lam4
 
 with ``tau_J' = d tau_J / d phi = 600 (exp(15 (phi - sigma)) + exp(15 (-phi - sigma)))``.
+On a boundary-control arc the mixed constraint ``tau_md(x, u) = s tau_max``
+(order 0, ``d tau_md / du = KD != 0``) has the multiplier ``eta`` of
+``dL/du = 0``; eliminating it, ``lam' = -dL/dx`` is ``-d/dx H(x, u_b(x), lam)``::
+
+    lam1' =  lam1 KP/KD
+    lam2' = -lam1 KP/KD - lam* tau_J'
+    lam3' = -lam2 - lam1
+    lam4' =  lam* tau_J',   lam5' = -lam4          (lam* = lam5/M - lam3/B)
 """
 
 from __future__ import annotations
@@ -54,18 +70,29 @@ from shooting._jit import njit
 N_HEAD = 8
 #: Interior-point kinds.
 SWITCH, SATURATION, CONTACT_UPPER, CONTACT_LOWER = 0, 2, 1, -1
+#: ``sign_k`` of a boundary-control arc of the torque limit (``u = u_b(x)``).
+BOUNDARY_CONTROL = 0
 
 
 @njit(cache=True)
-def simulate(times, signs, c, steps, adjust, traj):
-    """Integrate the QA-joint model from rest by RK4 for a bang-bang command.
+def boundary_command(x, level, KP, KD, tau_max):
+    """``u_b(x)`` [rad/s]: the command at which ``tau_md = level tau_max`` (the kink of ``H(u)``)."""
+    return x[2] + (level * tau_max - KP * (x[0] - x[1])) / KD
+
+
+@njit(cache=True)
+def simulate(times, signs, levels, c, steps, adjust, traj):
+    """Integrate the QA-joint model from rest by RK4 for a piecewise command.
 
     Parameters
     ----------
     times : ndarray, shape (N + 1,)
         Arc boundaries ``0 = t_0 <= t_1 <= ... <= t_N = tf`` [s].
     signs : ndarray, shape (N,)
-        Command sign on each arc (``u = signs[k] umax``).
+        Command on each arc as a fraction of ``umax`` (``u = signs[k] umax``).
+    levels : ndarray, shape (N,)
+        0, or ``+-1`` for a boundary-control arc: ``u = u_b(x)`` holds
+        ``tau_md = levels[k] tau_max`` (``signs[k]`` is then ignored).
     c : ndarray, shape (10,)
         ``[M, B, KP, KD, umax, tau_max, sigma, sigma_min, sigma_max, unused]``.
     steps : ndarray of int64, shape (N,)
@@ -103,6 +130,7 @@ def simulate(times, signs, c, steps, adjust, traj):
     tmp = x.copy()
     for arc in range(n_arcs):
         u = signs[arc] * umax
+        level = levels[arc]
         n = steps[arc]
         h = (times[arc + 1] - times[arc]) / n
         for j in range(n):
@@ -127,6 +155,8 @@ def simulate(times, signs, c, steps, adjust, traj):
                 if latched:
                     sig = min(max(phi, smin), smax)
                 tau_j = 40.0 * (math.exp(15.0 * (phi - sig)) - math.exp(15.0 * (-phi - sig)))
+                if level != 0.0:
+                    u = boundary_command(tmp, level, KP, KD, tau_max)
                 tau = KD * (u - tmp[2]) + KP * (tmp[0] - tmp[1])
                 tau = min(max(tau, -tau_max), tau_max)
                 out[0] = u
@@ -147,6 +177,8 @@ def simulate(times, signs, c, steps, adjust, traj):
                 worst = max(worst, abs(phi) - sig0)
             phimax = max(phimax, abs(phi))
             traj[row, 6] = sig
+            if level != 0.0:
+                u = boundary_command(x, level, KP, KD, tau_max)
             traj[row, 7] = KD * (u - x[2]) + KP * (x[0] - x[1])
     info = np.empty(3)
     info[0] = worst
@@ -159,28 +191,36 @@ def simulate(times, signs, c, steps, adjust, traj):
 def qa_rhs(arc, t, y, p, c, out):
     M, B, KP, KD, umax, tau_max, sig = c[0], c[1], c[2], c[3], c[4], c[5], c[6]
     n_arcs = int(c[7])
-    u = c[N_HEAD + arc] * umax
+    sign = c[N_HEAD + arc]
     sat = c[N_HEAD + n_arcs + arc]
     phi = y[1] - y[3]
     e1 = math.exp(15.0 * (phi - sig))
     e2 = math.exp(15.0 * (-phi - sig))
     tau_j = 40.0 * (e1 - e2)
     dtau = 600.0 * (e1 + e2)
-    if sat == 0.0:
-        tau = KD * (u - y[2]) + KP * (y[0] - y[1])
-        kp, kd = KP, KD
-    else:
+    lam_star = y[9] / M - y[7] / B
+    if sign == 0.0:
+        u = boundary_command(y, sat, KP, KD, tau_max)
         tau = sat * tau_max
-        kp, kd = 0.0, 0.0
+        out[5] = y[5] * KP / KD
+        out[6] = -y[5] * KP / KD - lam_star * dtau
+        out[7] = -y[6] - y[5]
+    else:
+        u = sign * umax
+        if sat == 0.0:
+            tau = KD * (u - y[2]) + KP * (y[0] - y[1])
+            kp, kd = KP, KD
+        else:
+            tau = sat * tau_max
+            kp, kd = 0.0, 0.0
+        out[5] = -y[7] * kp / B
+        out[6] = y[7] * kp / B - lam_star * dtau
+        out[7] = -y[6] + y[7] * kd / B
     out[0] = u
     out[1] = y[2]
     out[2] = (tau - tau_j) / B
     out[3] = y[4]
     out[4] = tau_j / M
-    lam_star = y[9] / M - y[7] / B
-    out[5] = -y[7] * kp / B
-    out[6] = y[7] * kp / B - lam_star * dtau
-    out[7] = -y[6] + y[7] * kd / B
     out[8] = lam_star * dtau
     out[9] = -y[8]
     return 0
@@ -197,9 +237,11 @@ def qa_boundary(times, ya, yb, p, c, out):
 
 @njit(cache=True)
 def hamiltonian(y, sign, sat, c):
-    """``H = lam^T f`` on an arc with command ``sign umax`` and saturation ``sat``."""
+    """``H = lam^T f`` on an arc with command ``sign umax`` (``u_b(x)`` for ``sign = 0``) and saturation ``sat``."""
     M, B, KP, KD, umax, tau_max, sig = c[0], c[1], c[2], c[3], c[4], c[5], c[6]
     u = sign * umax
+    if sign == 0.0:
+        u = boundary_command(y, sat, KP, KD, tau_max)
     phi = y[1] - y[3]
     tau_j = 40.0 * (math.exp(15.0 * (phi - sig)) - math.exp(15.0 * (-phi - sig)))
     if sat == 0.0:

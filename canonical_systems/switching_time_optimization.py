@@ -1,4 +1,6 @@
-"""Method (a) of case H, the paper's: Nelder-Mead over bang-bang switching times.
+"""Direct methods of case H: the paper's method (a) and a direct transcription.
+
+Method (a), the paper's: Nelder-Mead over bang-bang switching times.
 
 "Throwing with striking out once" (Sec. 6.1): the command is
 ``u = +umax`` on ``[0, t1)``, ``-umax`` on ``[t1, t2)`` (striking out) and
@@ -21,6 +23,10 @@ eq. (43) as printed.
 The start of Nelder-Mead is the best point of a coarse grid over
 ``0 <= t1 <= t2 <= tf``; the best of ``n_starts`` local runs (RK4 step
 ``SEARCH_DT``) is polished by a last run on the fine step ``final_dt``.
+
+The direct transcription (:func:`optimize_command`) assumes no structure:
+piecewise-constant ``u`` on a uniform grid, SLSQP, the bound imposed at every
+RK4 step.  It is the independent cross-check of (a) and (b).
 """
 
 from __future__ import annotations
@@ -41,6 +47,10 @@ STRIKE_OUT_ONCE = (1, -1, 1)
 PENALTY_SCALE = 1e-3
 #: RK4 step of the coarse grid search and of the Nelder-Mead evaluations [s].
 GRID_DT, SEARCH_DT = 1e-3, 2e-4
+#: Forward-difference step of the direct transcription, as a fraction of umax:
+#: the RK4 map is smooth between saturation kinks, so the truncation error
+#: (1e-7 of the curvature) and the rounding error (1e-16 / 1e-7) balance.
+FD_STEP = 1e-7
 
 
 def penalty(violation: float, kind: str = "exact") -> float:
@@ -182,3 +192,123 @@ def optimize_switching_times(params: Mapping[str, Any], *, penalty_kind: str = "
         reaches_bound=bool(sim.max_deflection >= (1.0 - 1e-3) * sigma),
         t_b=sim.t_b, evaluations=count[0], wall_time=time.perf_counter() - started,
         simulation=sim)
+
+
+@dataclass(frozen=True)
+class CommandResult:
+    """Outcome of the direct transcription (:func:`optimize_command`).
+
+    Attributes
+    ----------
+    times : ndarray, shape (n + 1,)
+        Uniform grid of the piecewise-constant command [s].
+    command : ndarray, shape (n,)
+        ``u / umax`` on each interval.
+    objective : float
+        ``qdot(tf)`` [rad/s] of the command re-simulated with step ``check_dt``.
+    violation : float
+        ``max|phi| - sigma`` [rad] of that re-simulation.
+    iterations : int
+        SLSQP iterations.
+    success : bool
+        SLSQP reported convergence.
+    message : str
+        SLSQP's message.
+    wall_time : float
+        Seconds.
+    """
+
+    times: npt.NDArray[np.float64]
+    command: npt.NDArray[np.float64]
+    objective: float
+    violation: float
+    iterations: int
+    success: bool
+    message: str
+    wall_time: float
+
+
+def optimize_command(params: Mapping[str, Any], n_intervals: int = 90, dt: float = 1e-4,
+                     start: SwitchingTimeResult | None = None, maxiter: int = 300,
+                     check_dt: float = 2e-6) -> CommandResult:
+    """Direct transcription: piecewise-constant ``u`` on a uniform grid, SLSQP.
+
+    An independent cross-check of methods (a) and (b): no assumption on the
+    structure of the command.  ``max qdot(tf)`` over ``u_j / umax in [-1, 1]``
+    subject to ``|phi| <= sigma`` after every RK4 step, the model simulated by
+    the compiled RK4 (:func:`.qa_joint.simulate_command`, steps of at most
+    ``dt``); gradients by forward differences (``FD_STEP`` of ``umax``), one
+    simulation per interval.
+
+    Parameters
+    ----------
+    params : mapping
+        Validated case-H parameters (fixed preset).
+    n_intervals : int
+        Intervals of the command grid on ``[0, tf]``.
+    dt : float
+        Largest RK4 step [s] (the constraint is imposed after each step).
+    start : SwitchingTimeResult, optional
+        Method-(a) solution whose command (averaged over each interval) starts
+        SLSQP (default: computed).
+    maxiter : int
+        SLSQP iteration limit.
+    check_dt : float
+        Step of the final re-simulation that gives ``objective`` and
+        ``violation`` [s].
+    """
+    from scipy.optimize import minimize
+
+    from .qa_joint import simulation_constants
+    from .qa_joint_kernels import simulate
+    started = time.perf_counter()
+    start = optimize_switching_times(params) if start is None else start
+    tf, sigma = float(params["tf"]), float(params["sigma"])
+    grid = np.linspace(0.0, tf, n_intervals + 1)
+    constants = simulation_constants(params)
+    substeps = int(np.ceil(tf / n_intervals / dt))
+    steps = np.full(n_intervals, substeps, dtype=np.int64)
+    levels = np.zeros(n_intervals)
+    traj = np.empty((n_intervals * substeps + 1, 8))
+
+    def run(w: npt.NDArray[np.float64]) -> tuple[float, npt.NDArray[np.float64]]:
+        """``qdot(tf)`` and the bound's margins ``sigma -+ phi`` after every step (2 n m,)."""
+        simulate(grid, w, levels, constants, steps, 0, traj)
+        phi = traj[1:, 2] - traj[1:, 4]
+        return float(traj[-1, 5]), np.concatenate([sigma - phi, sigma + phi])
+
+    # the bang-bang command of (a), averaged over each interval
+    fine = np.linspace(0.0, tf, 64 * n_intervals + 1)
+    arc = np.clip(np.searchsorted(start.times, 0.5 * (fine[1:] + fine[:-1]), side="right") - 1,
+                  0, len(start.signs) - 1)
+    w0 = np.asarray(start.signs, dtype=float)[arc].reshape(n_intervals, 64).mean(axis=1)
+    cache: dict[bytes, tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]] = {}
+
+    def derivatives(w: npt.NDArray[np.float64]
+                    ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+        """Forward differences of ``run``: gradient (n,) and margin Jacobian (2 n m, n)."""
+        key = w.tobytes()
+        if key not in cache:
+            f0, g0 = run(w)
+            grad, jac = np.empty(n_intervals), np.empty((g0.size, n_intervals))
+            for j in range(n_intervals):
+                w1 = w.copy()
+                w1[j] += FD_STEP
+                f1, g1 = run(w1)
+                grad[j] = (f1 - f0) / FD_STEP
+                jac[:, j] = (g1 - g0) / FD_STEP
+            cache.clear()
+            cache[key] = (grad, jac)
+        return cache[key]
+
+    constraints = [{"type": "ineq", "fun": lambda w: run(w)[1],
+                    "jac": lambda w: derivatives(w)[1]}]
+    run_ = minimize(lambda w: -run(w)[0], w0, jac=lambda w: -derivatives(w)[0], method="SLSQP",
+                    bounds=[(-1.0, 1.0)] * n_intervals, constraints=constraints,
+                    options={"maxiter": maxiter, "ftol": 1e-12})
+    w = np.clip(run_.x, -1.0, 1.0)
+    sim = simulate_command(params, grid, w, dt=check_dt, adjust=False)
+    return CommandResult(times=grid, command=w, objective=sim.final_speed,
+                         violation=sim.violation, iterations=int(run_.nit),
+                         success=bool(run_.success), message=str(run_.message),
+                         wall_time=time.perf_counter() - started)

@@ -17,9 +17,10 @@ import pytest
 import shooting as sh
 from canonical_systems.parameters import resolve_parameters
 from canonical_systems.qa_joint import (
-    DEG, QAStructure, canonical_rhs_numpy, hamiltonian_numpy, joint_stiffness, joint_torque,
-    simulate_command, solve_qa_case, stiffness_switching_function, stored_energy)
-from canonical_systems.qa_joint_kernels import CONTACT_UPPER, SATURATION, SWITCH
+    DEG, QAStructure, arc_command, canonical_rhs_numpy, hamiltonian_numpy, joint_stiffness,
+    joint_torque, simulate_command, solve_qa_case, stiffness_switching_function, stored_energy)
+from canonical_systems.qa_joint_kernels import (BOUNDARY_CONTROL, CONTACT_UPPER, SATURATION,
+                                                SWITCH)
 from canonical_systems.switching_time_optimization import optimize_switching_times, penalty
 
 #: (b) may fall below (a) by at most this [rad/s] (see the module docstring).
@@ -90,11 +91,81 @@ def test_printed_appendix_a_adjoints_differ_from_minus_dH_dx(params):
     assert abs(printed_l2 - f[6]) > 1.0
 
 
+@pytest.mark.parametrize("level", [1, -1])
+def test_boundary_control_adjoints_are_minus_dL_dx(params, level):
+    """Boundary-control arc: ``lam' = -dL/dx`` with ``L = H + eta c`` in both mode forms.
+
+    ``c = tau_md(x, u) - level tau_max = 0`` is a mixed constraint of order 0.
+    From the unsaturated side ``H_u = lam^T f(x, u)`` with ``tau_md`` unclipped,
+    ``dL/du = 0`` gives ``eta = -(lam1 + KD lam3 / B) / KD`` and
+    ``lam' = -(dH_u/dx + eta dc/dx)``; from the saturated side
+    (``tau = level tau_max``) ``eta = -lam1 / KD``.  Both equal
+    ``-d/dx H(x, u_b(x))``, the kernel.  All gradients by central differences.
+    """
+    M, B, KP, KD, tau_max = (params[k] for k in ("M", "B", "KP", "KD", "tau_max"))
+    rng = np.random.default_rng(11 + level)
+
+    def f_unsat(x, u):
+        tau_j = float(joint_torque(x[1] - x[3], params["sigma"]))
+        tau = KD * (u - x[2]) + KP * (x[0] - x[1])
+        return np.array([u, x[2], (tau - tau_j) / B, x[4], tau_j / M])
+
+    def f_sat(x, u):
+        tau_j = float(joint_torque(x[1] - x[3], params["sigma"]))
+        return np.array([u, x[2], (level * tau_max - tau_j) / B, x[4], tau_j / M])
+
+    def c(x, u):
+        return KD * (u - x[2]) + KP * (x[0] - x[1]) - level * tau_max
+
+    def grad(fun, x, step=1e-6):
+        g = np.empty(x.size)
+        for i in range(x.size):
+            e = np.zeros(x.size)
+            e[i] = step * max(1.0, abs(x[i]))
+            g[i] = (fun(x + e) - fun(x - e)) / (2 * e[i])
+        return g
+
+    for _ in range(5):
+        y = np.concatenate([rng.normal(scale=[0.3, 0.3, 2.0, 0.3, 2.0]), rng.normal(size=5)])
+        y[3] = y[1] - rng.uniform(-0.15, 0.15)
+        x, lam = y[:5], y[5:]
+        u = float(arc_command(y[:, None], BOUNDARY_CONTROL, level, params)[0])
+        assert c(x, u) == pytest.approx(0.0, abs=1e-9)
+        rhs = canonical_rhs_numpy(y, BOUNDARY_CONTROL, level, params)
+        scale = np.max(np.abs(rhs)) + 1.0
+        np.testing.assert_allclose(rhs[:5], f_sat(x, u), rtol=1e-14, atol=1e-12)
+        reduced = grad(lambda v: hamiltonian_numpy(
+            np.concatenate([v, lam]), float(arc_command(np.concatenate([v, lam])[:, None],
+                                                         BOUNDARY_CONTROL, level, params)[0]),
+            params), x)
+        np.testing.assert_allclose(rhs[5:], -reduced, atol=1e-6 * scale)
+        dc = grad(lambda v: c(v, u), x)
+        eta_unsat = -(lam[0] + KD * lam[2] / B) / KD
+        unsat = grad(lambda v: lam @ f_unsat(v, u), x) + eta_unsat * dc
+        eta_sat = -lam[0] / KD
+        sat = grad(lambda v: lam @ f_sat(v, u), x) + eta_sat * dc
+        np.testing.assert_allclose(rhs[5:], -unsat, atol=1e-6 * scale)
+        np.testing.assert_allclose(rhs[5:], -sat, atol=1e-6 * scale)
+
+
+def test_simulated_boundary_control_holds_the_torque_limit(params):
+    """``levels = -1`` on the middle arc: ``tau_md = -tau_max`` at every step, ``|u_b| <= umax``."""
+    times = (0.0, 0.0347, 0.1576, 0.30, 0.305, 0.45)
+    sim = simulate_command(params, times, (1, -1, 1, 0, 1), dt=1e-5, levels=(0, 0, 0, -1, 0))
+    on = (sim.t > 0.30 + 1e-9) & (sim.t <= 0.305)
+    np.testing.assert_allclose(sim.tau_md[on], -params["tau_max"], rtol=1e-12)
+    u_b = arc_command(np.vstack([sim.x[:, on], np.zeros((5, on.sum()))]), BOUNDARY_CONTROL, -1,
+                      params)
+    assert np.all(np.abs(u_b) <= params["umax"])
+
+
 def test_structure_rejects_inconsistent_kinds():
-    with pytest.raises(ValueError, match="switch without a sign change"):
+    with pytest.raises(ValueError, match="switch without a change of the command"):
         QAStructure((1, 1), (0, 1), (SWITCH,))
     with pytest.raises(ValueError, match="saturation"):
         QAStructure((1, -1), (0, 1), (SATURATION,))
+    with pytest.raises(ValueError, match="boundary-control arc needs"):
+        QAStructure((1, BOUNDARY_CONTROL), (0, 0), (SWITCH,))
 
 
 def test_printed_penalty_does_not_enforce_the_bound(params):
@@ -133,18 +204,26 @@ def test_method_b_converges_on_the_structure_of_method_a(default_solution, param
 
 
 def test_touch_point_extremal_fails_the_maximum_principle_just_before_contact(default_solution):
-    """Documented limitation: before t_b the command +umax does not maximise H."""
+    """Before the contact the lower kink of ``H(u)`` beats ``+umax``; a boundary-control
+    arc inserted there does not converge, so the solution is reported as not optimal."""
     sol = default_solution
     assert sol.result.status == sh.Status.STRUCTURE_VIOLATED
+    assert not sol.result.success
     assert "does not maximise H" in sol.result.message
-    tr = sol.trajectory(3001)
+    assert "Boundary-control arcs inserted on" in sol.result.message
+    (start, end, arc, level), = sol.check.gaps
     t_b = sol.contact_points[0]
-    before = (tr["t"] > t_b - 0.03) & (tr["t"] < t_b - 1e-3)
-    # unsaturated u = +umax with dH/du < 0: a wrong sign on a short interval
-    assert np.any(tr["sigma"][before] < 0)
+    # on the unsaturated +umax arc that ends at the contact, the best command is
+    # the kink tau_md = -tau_max (lam1 > 0, lam1 + (KD/B) lam3 < 0)
+    assert sol.structure.signs[arc] == 1 and sol.structure.sats[arc] == 0
+    assert level == -1 and t_b - 0.03 < start < end < t_b
+    tr = sol.trajectory(3001)
+    inside = (tr["t"] > start) & (tr["t"] < end)
+    assert np.all(tr["sigma"][inside] < 0) and np.all(tr["lambda1"][inside] > 0)
     early = tr["t"] < t_b - 0.1
     # all adjoints vanish to rounding before the contact (mu absorbs them)
     assert np.max(np.abs(tr["lambda1"][early])) < 1e-9
+    assert sol.boundary_arcs == []
 
 
 def test_trajectory_interface(default_solution):
@@ -191,3 +270,43 @@ def test_simulation_is_fourth_order(params):
             for dt in (4e-4, 2e-4)]
     # saturation kinks inside steps limit the order; still well above first order
     assert errs[1] < errs[0] / 3
+
+
+def test_direct_transcription_beats_the_bang_bang_optimum(default_solution, params):
+    """The optimum is not bang-bang: a piecewise-constant command on 90 intervals
+    (SLSQP from method (a)) is feasible and faster than (a) and (b) by 3 %.
+
+    The gain (0.1 rad/s) is four orders above what the bound's slack could buy
+    (``mu`` = 17 (rad/s)/rad times the re-simulated excess, here none) and above
+    the RK4 error of the transcription (1e-5 rad/s, step 2.5e-4 s).  The
+    command is re-simulated independently (DOP853 per interval, exact
+    saturation).
+    """
+    from scipy.integrate import solve_ivp
+
+    from canonical_systems.switching_time_optimization import optimize_command
+    direct = optimize_command(params, n_intervals=90, dt=2.5e-4, start=default_solution.direct)
+    assert direct.success, direct.message
+    assert direct.violation < 1e-9
+    assert direct.objective > default_solution.direct.objective + 0.09
+    assert direct.objective > default_solution.objective + 0.09
+    interior = np.abs(direct.command) < 0.9
+    assert interior.sum() > 20      # a third of the command is off the bounds
+    M, B, KP, KD, tau_max, sigma = (params[k] for k in ("M", "B", "KP", "KD", "tau_max",
+                                                         "sigma"))
+
+    def model(t, x, u):
+        tau = np.clip(KD * (u - x[2]) + KP * (x[0] - x[1]), -tau_max, tau_max)
+        tau_j = float(joint_torque(x[1] - x[3], sigma))
+        return [u, x[2], (tau - tau_j) / B, x[4], tau_j / M]
+
+    x, peak = np.zeros(5), 0.0
+    for j, w in enumerate(direct.command):
+        run = solve_ivp(model, direct.times[j:j + 2], x, method="DOP853", args=(w * params["umax"],),
+                        rtol=1e-11, atol=1e-12, max_step=2e-4, dense_output=True)
+        x = run.y[:, -1]
+        tt = np.linspace(*direct.times[j:j + 2], 41)
+        xx = run.sol(tt)
+        peak = max(peak, float(np.max(np.abs(xx[1] - xx[3]))))
+    assert x[4] == pytest.approx(direct.objective, abs=1e-7)
+    assert peak - sigma < 1e-8
