@@ -63,6 +63,8 @@ H_GAP_TOL = 1e-6
 #: limit on an unsaturated arc, ``|u_b| > umax`` on a boundary-control arc),
 #: relative to ``tau_max`` or ``umax``.
 MODE_TOL = 1e-6
+#: Shortest arc :func:`repair_structure` inserts, relative to ``tf``.
+MIN_ARC = 1e-4
 #: Relative closeness to the bound at which a deflection maximum is a contact.
 CONTACT_RTOL = 1e-4
 #: lam* vanishes at t_b (measured -5e-6 of max|lam*| = 1/M there, from the
@@ -282,29 +284,34 @@ def arc_command(y: npt.NDArray[np.float64], sign: int, sat: int,
 
 
 def structure_from_simulation(params: Mapping[str, Any], times: npt.ArrayLike,
-                              signs: npt.ArrayLike, dt: float = 1e-5
+                              signs: npt.ArrayLike, dt: float = 1e-5,
+                              levels: npt.ArrayLike | None = None
                               ) -> tuple[QAStructure, npt.NDArray[np.float64]]:
-    """Arc structure and arc boundaries of a simulated bang-bang motion.
+    """Arc structure and arc boundaries of a simulated piecewise command.
 
-    Every bang-bang arc is split at the entries into and exits from torque
-    saturation (sign changes of ``|tau_md| - tau_max``, refined linearly); a
-    deflection maximum within ``CONTACT_RTOL`` of the bound becomes a contact
-    point.  Arcs of zero length (coincident switching times) are dropped.
+    Every bang arc is split at the entries into and exits from torque
+    saturation (sign changes of ``|tau_md| - tau_max``, refined linearly);
+    boundary-control arcs (``levels[k] = +-1``, ``signs[k]`` ignored) keep
+    their torque mode; a deflection maximum within ``CONTACT_RTOL`` of the
+    bound becomes a contact point.  Arcs of zero length (coincident switching
+    times) are dropped, neighbouring arcs with the same command merged.
     """
     times = np.asarray(times, dtype=float)
-    signs = np.asarray(signs, dtype=int)
+    levels = np.zeros(len(signs), dtype=int) if levels is None else np.asarray(levels, dtype=int)
+    signs = np.where(levels != 0, BOUNDARY_CONTROL, np.asarray(signs, dtype=int))
     keep = np.diff(times) > 1e-12
     times = np.concatenate([times[:-1][keep], [times[-1]]])
-    signs = signs[keep]
-    merged_t, merged_s = [times[0]], [signs[0]]
-    for t, s in zip(times[1:-1], signs[1:]):
-        if s == merged_s[-1]:
+    signs, levels = signs[keep], levels[keep]
+    merged_t, merged_s, merged_l = [times[0]], [signs[0]], [levels[0]]
+    for t, s, level in zip(times[1:-1], signs[1:], levels[1:]):
+        if s == merged_s[-1] and level == merged_l[-1]:
             continue
         merged_t.append(t)
         merged_s.append(s)
+        merged_l.append(level)
     times = np.array(merged_t + [times[-1]])
-    signs = np.array(merged_s)
-    sim = simulate_command(params, times, signs, dt=dt, adjust=False)
+    signs, levels = np.array(merged_s), np.array(merged_l)
+    sim = simulate_command(params, times, signs, dt=dt, adjust=False, levels=levels)
     tau_max, sigma = params["tau_max"], params["sigma"]
     points = []   # (time, kind, arc sign after, sat after)
     for k, s in enumerate(signs):
@@ -313,6 +320,8 @@ def structure_from_simulation(params: Mapping[str, Any], times: npt.ArrayLike,
         t = sim.t[inside]
         tau = sim.tau_md[inside]
         sat = np.where(tau >= tau_max, 1, np.where(tau <= -tau_max, -1, 0))
+        if s == BOUNDARY_CONTROL:
+            sat[:] = levels[k]
         if k > 0:
             points.append((lo, SWITCH, int(s), int(sat[0])))
         else:
@@ -402,18 +411,27 @@ def shooting_method(params: Mapping[str, Any], times: npt.ArrayLike, rtol: float
 
 
 def canonical_problem(params: Mapping[str, Any], structure: QAStructure,
-                      times: npt.ArrayLike, sim: Simulation, mu_guess: npt.ArrayLike = ()
-                      ) -> sh.MPBVP:
-    """The MPBVP of case H for a fixed arc structure, guessed from a simulation."""
+                      times: npt.ArrayLike, sim: Simulation | None, mu_guess: npt.ArrayLike = (),
+                      previous: sh.SolveResult | None = None) -> sh.MPBVP:
+    """The MPBVP of case H for a fixed arc structure.
+
+    Guessed from a simulation ``sim`` (adjoints by :func:`adjoint_guess`) or,
+    when a structure is repaired, from the dense solution of the ``previous``
+    extremal (states and adjoints).
+    """
     times = np.asarray(times, dtype=float)
     mu = np.asarray(mu_guess, dtype=float)
     if mu.size != structure.n_contacts:
         mu = np.zeros(structure.n_contacts)
-    lam = adjoint_guess(params, structure, times, sim, mu)
-    y_all = np.vstack([sim.x, lam])
+    if previous is not None:
+        def guess(t: float, arc: int) -> npt.NDArray[np.float64]:
+            return previous.sol(t)
+    else:
+        lam = adjoint_guess(params, structure, times, sim, mu)
+        y_all = np.vstack([sim.x, lam])
 
-    def guess(t: float, arc: int) -> npt.NDArray[np.float64]:
-        return np.array([np.interp(t, sim.t, row) for row in y_all])
+        def guess(t: float, arc: int) -> npt.NDArray[np.float64]:
+            return np.array([np.interp(t, sim.t, row) for row in y_all])
 
     return sh.MPBVP(rhs=qa_rhs, boundary=qa_boundary, interior=qa_interior, n_states=10,
                     n_arcs=structure.n_arcs, n_boundary=10,
@@ -446,10 +464,13 @@ class MaximumPrincipleCheck:
         the boundary-control arcs, ``min(s sigma_unsat, -s lam1) / KD``,
         scaled by ``umax / max_t sum_i |lam_i f_i|`` (must be >= 0; 0 without
         such arcs).
-    gaps : list of (float, float, int, int)
+    gaps : list of (float, float, int, int, int)
         Where the command fails to maximise ``H`` by more than the tolerance:
-        ``(start, end, arc, level)`` with ``level = +-1`` when the best
-        candidate is the kink ``tau_md = level tau_max`` (0 for ``+-umax``).
+        ``(start, end, arc, sign, sat)``, the interval (halfway to the
+        neighbouring samples that pass, or the arc's ends) and the best
+        candidate where the gap is largest, as an arc of
+        :class:`QAStructure` (``sign = BOUNDARY_CONTROL``, ``sat = +-1`` for a
+        kink; else ``+-1`` and the torque mode of ``+-umax`` there).
     """
 
     ok: bool
@@ -459,7 +480,7 @@ class MaximumPrincipleCheck:
     max_violation: float
     min_multiplier: float
     min_eta: float = 0.0
-    gaps: list[tuple[float, float, int, int]] = field(default_factory=list)
+    gaps: list[tuple[float, float, int, int, int]] = field(default_factory=list)
 
 
 def _candidate_controls(y: npt.NDArray[np.float64], params: Mapping[str, Any]
@@ -528,17 +549,26 @@ def check_maximum_principle(params: Mapping[str, Any], structure: QAStructure,
         else:
             mode_errors.append(1.0 - float(np.min(sat * tau_md)))
         gap = np.empty(t.size)
-        level = np.zeros(t.size, dtype=int)
+        best = []
         for j in range(t.size):
             h_arc = hamiltonian_numpy(y[:, j], u_arc[j], params)
-            h_best, level[j] = max((hamiltonian_numpy(y[:, j], u, params), lev)
-                                   for u, lev in _candidate_controls(y[:, j], params))
+            h_best, u_best, level = max((hamiltonian_numpy(y[:, j], u, params), u, lev)
+                                        for u, lev in _candidate_controls(y[:, j], params))
             gap[j] = (h_best - h_arc) / scale
             hs.append(h_arc)
+            if level:
+                best.append((BOUNDARY_CONTROL, level))
+            else:
+                demand = (KD * (u_best - y[2, j]) + KP * (y[0, j] - y[1, j])) / tau_max
+                best.append((int(np.sign(u_best)), int(np.sign(demand)) if abs(demand) >= 1 else 0))
         worst = max(worst, float(np.max(gap)))
+        a, b = times[k], times[k + 1]
         for i, j in _runs(gap > h_tol):
-            best = level[i + int(np.argmax(gap[i:j]))]
-            gaps.append((float(t[i]), float(t[j - 1]), k, int(best)))
+            command = best[i + int(np.argmax(gap[i:j]))]
+            # the gap ends halfway to the next sample that passes (or at the arc's end)
+            start = a if i == 0 else 0.5 * (t[i - 1] + t[i])
+            end = b if j == t.size else 0.5 * (t[j - 1] + t[j])
+            gaps.append((float(start), float(end), k) + command)
     hs = np.array(hs)
     spread = float((hs.max() - hs.min()) / scale)
     tt = np.linspace(0.0, tf, 4 * n_points)
@@ -567,39 +597,70 @@ def check_maximum_principle(params: Mapping[str, Any], structure: QAStructure,
                                  eta_min, gaps)
 
 
-def insert_boundary_control(structure: QAStructure, times: npt.NDArray[np.float64],
-                            gaps: list[tuple[float, float, int, int]]
-                            ) -> tuple[QAStructure, npt.NDArray[np.float64]] | None:
-    """Split the arcs where a kink of ``H(u)`` beats the command (``check.gaps``).
+def repair_structure(structure: QAStructure, times: npt.NDArray[np.float64],
+                     gaps: list[tuple[float, float, int, int, int]]
+                     ) -> tuple[QAStructure, npt.NDArray[np.float64]] | None:
+    """Replace the parts of arcs where another command maximises ``H`` (``check.gaps``).
 
-    Each gap ``(start, end, arc, level)`` of a bang arc becomes
-    ``arc | boundary control at level | arc`` with ``SWITCH`` junctions (``lam``
-    and ``H`` continuous) at ``start`` and ``end``.  ``None`` when a gap is
-    not a kink (``+-umax`` would be better: a missing switch) or lies on a
-    boundary-control arc.
+    Each gap ``(start, end, arc, sign, sat)`` becomes an arc of the best
+    candidate (a boundary-control arc where a kink of ``H(u)`` wins).  New
+    junctions are ``SWITCH`` (``lam``, ``H`` continuous) where the command
+    changes, ``SATURATION`` where only the torque mode of a bang arc does;
+    neighbours with the same command and mode merge; contact points stay.
+
+    Returns
+    -------
+    (QAStructure, ndarray of shape (N + 1,)) or None
+        The new structure and its arc boundaries [s]; ``None`` without gaps.
     """
-    if not gaps or any(level == 0 or structure.signs[k] == BOUNDARY_CONTROL
-                       for _, _, k, level in gaps):
+    if not gaps:
         return None
-    signs, sats, kinds = list(structure.signs), list(structure.sats), list(structure.kinds)
-    bounds = list(times)
-    for start, end, k, level in sorted(gaps, key=lambda gap: -gap[0]):
-        signs[k:k + 1] = [signs[k], BOUNDARY_CONTROL, signs[k]]
-        sats[k:k + 1] = [sats[k], level, sats[k]]
-        kinds[k:k] = [SWITCH, SWITCH]
-        bounds[k + 1:k + 1] = [start, end]
+    pieces: list[tuple[float, float, int, int]] = []   # (start, end, sign, sat)
+    joints: list[int | None] = []                        # kind before each piece but the first
+    for k in range(structure.n_arcs):
+        start = times[k]
+        parts = []
+        for a, b, arc, sign, sat in sorted(gap for gap in gaps if gap[2] == k):
+            if b - a < MIN_ARC * (times[-1] - times[0]):
+                continue        # a gap at one sample: below the resolution of the check
+            if a > start:
+                parts.append((start, a, structure.signs[k], structure.sats[k]))
+            parts.append((max(a, start), b, sign, sat))
+            start = b
+        if start < times[k + 1]:
+            parts.append((start, times[k + 1], structure.signs[k], structure.sats[k]))
+        for j, part in enumerate(parts):
+            if pieces:
+                contact = j == 0 and structure.kinds[k - 1] in (CONTACT_UPPER, CONTACT_LOWER)
+                joints.append(structure.kinds[k - 1] if contact else None)
+            pieces.append(part)
+    signs, sats, kinds, bounds = [pieces[0][2]], [pieces[0][3]], [], [pieces[0][0]]
+    for (a, _, sign, sat), joint in zip(pieces[1:], joints):
+        if joint is None and sign == signs[-1] and sat == sats[-1]:
+            continue            # same command and mode: one arc
+        if joint is None:
+            joint = SATURATION if sign == signs[-1] and sign != BOUNDARY_CONTROL else SWITCH
+        kinds.append(joint)
+        signs.append(sign)
+        sats.append(sat)
+        bounds.append(a)
+    bounds.append(times[-1])
     return QAStructure(tuple(signs), tuple(sats), tuple(kinds)), np.array(bounds)
 
 
 def _solve_structure(params: Mapping[str, Any], structure: QAStructure,
                      bounds: npt.NDArray[np.float64], method: sh.MultipleShooting | None,
-                     mu_guess: npt.ArrayLike = ()
+                     mu_guess: npt.ArrayLike = (), previous: sh.SolveResult | None = None
                      ) -> tuple[sh.SolveResult, MaximumPrincipleCheck | None]:
-    """Newton on one structure, guessed from its simulation; the check if it converged."""
-    levels = [sat if sign == BOUNDARY_CONTROL else 0
-              for sign, sat in zip(structure.signs, structure.sats)]
-    sim = simulate_command(params, bounds, structure.signs, dt=1e-5, adjust=False, levels=levels)
-    problem = canonical_problem(params, structure, bounds, sim, mu_guess)
+    """Newton on one structure, guessed from its simulation or a ``previous``
+    extremal; the check if it converged."""
+    sim = None
+    if previous is None:
+        levels = [sat if sign == BOUNDARY_CONTROL else 0
+                  for sign, sat in zip(structure.signs, structure.sats)]
+        sim = simulate_command(params, bounds, structure.signs, dt=1e-5, adjust=False,
+                               levels=levels)
+    problem = canonical_problem(params, structure, bounds, sim, mu_guess, previous)
     result = sh.solve(problem, method or shooting_method(params, bounds))
     if not result.success:
         return result, None
@@ -607,15 +668,16 @@ def _solve_structure(params: Mapping[str, Any], structure: QAStructure,
 
 
 def solve_indirect(params: Mapping[str, Any], times: npt.ArrayLike, signs: npt.ArrayLike,
-                   method: sh.MultipleShooting | None = None):
-    """Method (b) started from a bang-bang command (e.g. the result of method (a)).
+                   method: sh.MultipleShooting | None = None,
+                   levels: npt.ArrayLike | None = None):
+    """Method (b) started from a piecewise command (e.g. the result of method (a)).
 
     The structure read off the simulated command is solved first.  If its
-    extremal fails the maximum principle only because a kink of ``H(u)``
-    beats the command on some intervals, boundary-control arcs are inserted
-    there (:func:`insert_boundary_control`) and Newton runs again from the
-    simulation of the new structure; the outcome of that attempt is part of
-    the message when it does not give an extremal.
+    extremal fails the maximum principle, the structure is repaired once
+    (:func:`repair_structure`: e.g. a boundary-control arc where a kink of
+    ``H(u)`` beats the command) and Newton runs again from that extremal; the
+    outcome of the repair is part of the message when it does not give an
+    extremal that passes the check.
 
     Returns
     -------
@@ -625,22 +687,23 @@ def solve_indirect(params: Mapping[str, Any], times: npt.ArrayLike, signs: npt.A
     structure : QAStructure
     check : MaximumPrincipleCheck or None
     """
-    structure, bounds = structure_from_simulation(params, times, signs)
+    structure, bounds = structure_from_simulation(params, times, signs, levels=levels)
     result, check = _solve_structure(params, structure, bounds, method)
     if check is None or check.ok:
         return result, structure, check
     note = ""
-    inserted = insert_boundary_control(structure, result.times, check.gaps)
-    if inserted is not None:
-        new_structure, new_bounds = inserted
+    repaired = repair_structure(structure, result.times, check.gaps)
+    if repaired is not None:
+        new_structure, new_bounds = repaired
         new_result, new_check = _solve_structure(params, new_structure, new_bounds, method,
-                                                 result.parameters)
+                                                 result.parameters, previous=result)
         if new_check is not None and new_check.ok:
             return new_result, new_structure, new_check
         arcs = ", ".join(f"[{gap[0]:.6g}, {gap[1]:.6g}] s" for gap in check.gaps)
-        outcome = (new_result.status.name if new_check is None
+        reason = new_result.message.split(": ", 1)[-1].split(". ")[0]
+        outcome = (f"{new_result.status.name} ({reason})" if new_check is None
                    else f"converged but {new_check.message}")
-        note = f" Boundary-control arcs inserted on {arcs}: {outcome}."
+        note = f" Repair of the structure on {arcs}: {outcome}."
     result = replace(result, status=sh.Status.STRUCTURE_VIOLATED,
                      message=f"STRUCTURE_VIOLATED: {check.message}.{note} "
                              f"{sh.STATUS_MESSAGES[sh.Status.STRUCTURE_VIOLATED]}")

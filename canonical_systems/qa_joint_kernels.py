@@ -92,7 +92,9 @@ def simulate(times, signs, levels, c, steps, adjust, traj):
         Command on each arc as a fraction of ``umax`` (``u = signs[k] umax``).
     levels : ndarray, shape (N,)
         0, or ``+-1`` for a boundary-control arc: ``u = u_b(x)`` holds
-        ``tau_md = levels[k] tau_max`` (``signs[k]`` is then ignored).
+        ``tau_md = levels[k] tau_max`` (``signs[k]`` is then ignored); clipped
+        to ``[-umax, umax]``, so the command stays admissible (where it clips
+        the torque leaves the limit, visible in ``tau_md``).
     c : ndarray, shape (10,)
         ``[M, B, KP, KD, umax, tau_max, sigma, sigma_min, sigma_max, unused]``.
     steps : ndarray of int64, shape (N,)
@@ -156,7 +158,7 @@ def simulate(times, signs, levels, c, steps, adjust, traj):
                     sig = min(max(phi, smin), smax)
                 tau_j = 40.0 * (math.exp(15.0 * (phi - sig)) - math.exp(15.0 * (-phi - sig)))
                 if level != 0.0:
-                    u = boundary_command(tmp, level, KP, KD, tau_max)
+                    u = min(max(boundary_command(tmp, level, KP, KD, tau_max), -umax), umax)
                 tau = KD * (u - tmp[2]) + KP * (tmp[0] - tmp[1])
                 tau = min(max(tau, -tau_max), tau_max)
                 out[0] = u
@@ -178,7 +180,7 @@ def simulate(times, signs, levels, c, steps, adjust, traj):
             phimax = max(phimax, abs(phi))
             traj[row, 6] = sig
             if level != 0.0:
-                u = boundary_command(x, level, KP, KD, tau_max)
+                u = min(max(boundary_command(x, level, KP, KD, tau_max), -umax), umax)
             traj[row, 7] = KD * (u - x[2]) + KP * (x[0] - x[1])
     info = np.empty(3)
     info[0] = worst

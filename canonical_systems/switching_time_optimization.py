@@ -51,6 +51,9 @@ GRID_DT, SEARCH_DT = 1e-3, 2e-4
 #: the RK4 map is smooth between saturation kinks, so the truncation error
 #: (1e-7 of the curvature) and the rounding error (1e-16 / 1e-7) balance.
 FD_STEP = 1e-7
+#: Largest excess of the bound [rad] at which a transcribed command counts as
+#: feasible (SLSQP meets active constraints to about this level).
+FEASIBLE_TOL = 1e-9
 
 
 def penalty(violation: float, kind: str = "exact") -> float:
@@ -203,15 +206,17 @@ class CommandResult:
     times : ndarray, shape (n + 1,)
         Uniform grid of the piecewise-constant command [s].
     command : ndarray, shape (n,)
-        ``u / umax`` on each interval.
+        ``u / umax`` on each interval: the fastest command SLSQP evaluated that
+        met the bound (to ``FEASIBLE_TOL``) on the transcription's steps.
     objective : float
         ``qdot(tf)`` [rad/s] of the command re-simulated with step ``check_dt``.
     violation : float
         ``max|phi| - sigma`` [rad] of that re-simulation.
     iterations : int
-        SLSQP iterations.
+        SLSQP iterations, all runs.
     success : bool
-        SLSQP reported convergence.
+        SLSQP reported convergence (``command`` may come from an earlier iterate
+        when it did not).
     message : str
         SLSQP's message.
     wall_time : float
@@ -229,8 +234,8 @@ class CommandResult:
 
 
 def optimize_command(params: Mapping[str, Any], n_intervals: int = 90, dt: float = 1e-4,
-                     start: SwitchingTimeResult | None = None, maxiter: int = 300,
-                     check_dt: float = 2e-6) -> CommandResult:
+                     start: SwitchingTimeResult | CommandResult | None = None, maxiter: int = 300,
+                     restarts: int = 4, check_dt: float = 2e-6) -> CommandResult:
     """Direct transcription: piecewise-constant ``u`` on a uniform grid, SLSQP.
 
     An independent cross-check of methods (a) and (b): no assumption on the
@@ -248,11 +253,16 @@ def optimize_command(params: Mapping[str, Any], n_intervals: int = 90, dt: float
         Intervals of the command grid on ``[0, tf]``.
     dt : float
         Largest RK4 step [s] (the constraint is imposed after each step).
-    start : SwitchingTimeResult, optional
-        Method-(a) solution whose command (averaged over each interval) starts
-        SLSQP (default: computed).
+    start : SwitchingTimeResult or CommandResult, optional
+        A method-(a) solution or a coarser transcription whose command,
+        averaged over each interval, starts SLSQP (default: method (a),
+        computed).  A coarser grid that divides this one gives the same
+        command, so refining from it cannot lose speed.
     maxiter : int
-        SLSQP iteration limit.
+        SLSQP iteration limit per run.
+    restarts : int
+        Further SLSQP runs from the best feasible command, while it improves
+        by more than 1e-9 rad/s.
     check_dt : float
         Step of the final re-simulation that gives ``objective`` and
         ``violation`` [s].
@@ -271,17 +281,29 @@ def optimize_command(params: Mapping[str, Any], n_intervals: int = 90, dt: float
     levels = np.zeros(n_intervals)
     traj = np.empty((n_intervals * substeps + 1, 8))
 
+    best = [-np.inf, None]
+
     def run(w: npt.NDArray[np.float64]) -> tuple[float, npt.NDArray[np.float64]]:
-        """``qdot(tf)`` and the bound's margins ``sigma -+ phi`` after every step (2 n m,)."""
+        """``qdot(tf)`` and the bound's margins ``sigma -+ phi`` after every step (2 n m,).
+
+        Records the fastest feasible command seen: on this nonsmooth problem
+        (saturation kinks) SLSQP's line search can end on an infeasible iterate
+        after having passed better feasible ones.
+        """
         simulate(grid, w, levels, constants, steps, 0, traj)
         phi = traj[1:, 2] - traj[1:, 4]
-        return float(traj[-1, 5]), np.concatenate([sigma - phi, sigma + phi])
+        speed, margins = float(traj[-1, 5]), np.concatenate([sigma - phi, sigma + phi])
+        if speed > best[0] and margins.min() >= -FEASIBLE_TOL and np.all(np.abs(w) <= 1.0):
+            best[0], best[1] = speed, w.copy()
+        return speed, margins
 
-    # the bang-bang command of (a), averaged over each interval
+    # the start's piecewise-constant command, averaged over each interval
+    values = np.asarray(start.command if isinstance(start, CommandResult) else start.signs,
+                        dtype=float)
     fine = np.linspace(0.0, tf, 64 * n_intervals + 1)
     arc = np.clip(np.searchsorted(start.times, 0.5 * (fine[1:] + fine[:-1]), side="right") - 1,
-                  0, len(start.signs) - 1)
-    w0 = np.asarray(start.signs, dtype=float)[arc].reshape(n_intervals, 64).mean(axis=1)
+                  0, values.size - 1)
+    w0 = values[arc].reshape(n_intervals, 64).mean(axis=1)
     cache: dict[bytes, tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]] = {}
 
     def derivatives(w: npt.NDArray[np.float64]
@@ -303,12 +325,20 @@ def optimize_command(params: Mapping[str, Any], n_intervals: int = 90, dt: float
 
     constraints = [{"type": "ineq", "fun": lambda w: run(w)[1],
                     "jac": lambda w: derivatives(w)[1]}]
-    run_ = minimize(lambda w: -run(w)[0], w0, jac=lambda w: -derivatives(w)[0], method="SLSQP",
-                    bounds=[(-1.0, 1.0)] * n_intervals, constraints=constraints,
-                    options={"maxiter": maxiter, "ftol": 1e-12})
-    w = np.clip(run_.x, -1.0, 1.0)
+    # SLSQP restarts from the best feasible command while that improves (a
+    # fresh quasi-Newton matrix after a failed line search at a kink)
+    w_start, iterations, previous = w0, 0, -np.inf
+    for _ in range(restarts + 1):
+        run_ = minimize(lambda w: -run(w)[0], w_start, jac=lambda w: -derivatives(w)[0],
+                        method="SLSQP", bounds=[(-1.0, 1.0)] * n_intervals,
+                        constraints=constraints, options={"maxiter": maxiter, "ftol": 1e-12})
+        iterations += int(run_.nit)
+        if run_.success or best[1] is None or best[0] <= previous + 1e-9:
+            break
+        w_start, previous = best[1], best[0]
+    w = w0 if best[1] is None else best[1]
     sim = simulate_command(params, grid, w, dt=check_dt, adjust=False)
     return CommandResult(times=grid, command=w, objective=sim.final_speed,
-                         violation=sim.violation, iterations=int(run_.nit),
+                         violation=sim.violation, iterations=iterations,
                          success=bool(run_.success), message=str(run_.message),
                          wall_time=time.perf_counter() - started)

@@ -204,19 +204,20 @@ def test_method_b_converges_on_the_structure_of_method_a(default_solution, param
 
 
 def test_touch_point_extremal_fails_the_maximum_principle_just_before_contact(default_solution):
-    """Before the contact the lower kink of ``H(u)`` beats ``+umax``; a boundary-control
-    arc inserted there does not converge, so the solution is reported as not optimal."""
+    """Before the contact the lower kink of ``H(u)`` beats ``+umax``; the repaired
+    structure (a boundary-control arc there) does not converge, so the solution
+    is reported as not optimal."""
     sol = default_solution
     assert sol.result.status == sh.Status.STRUCTURE_VIOLATED
     assert not sol.result.success
     assert "does not maximise H" in sol.result.message
-    assert "Boundary-control arcs inserted on" in sol.result.message
-    (start, end, arc, level), = sol.check.gaps
+    assert "Repair of the structure on" in sol.result.message
+    (start, end, arc, sign, level), = sol.check.gaps
     t_b = sol.contact_points[0]
     # on the unsaturated +umax arc that ends at the contact, the best command is
     # the kink tau_md = -tau_max (lam1 > 0, lam1 + (KD/B) lam3 < 0)
     assert sol.structure.signs[arc] == 1 and sol.structure.sats[arc] == 0
-    assert level == -1 and t_b - 0.03 < start < end < t_b
+    assert sign == BOUNDARY_CONTROL and level == -1 and t_b - 0.03 < start < end < t_b
     tr = sol.trajectory(3001)
     inside = (tr["t"] > start) & (tr["t"] < end)
     assert np.all(tr["sigma"][inside] < 0) and np.all(tr["lambda1"][inside] > 0)
@@ -310,3 +311,34 @@ def test_direct_transcription_beats_the_bang_bang_optimum(default_solution, para
         peak = max(peak, float(np.max(np.abs(xx[1] - xx[3]))))
     assert x[4] == pytest.approx(direct.objective, abs=1e-7)
     assert peak - sigma < 1e-8
+
+
+#: Method (a) extended by one braking boundary-control arc (``tau_md = -tau_max``)
+#: around the first touch: ``+umax, -umax, +umax, u_b, +umax`` on these arcs,
+#: found by Nelder-Mead over the four switching times (docs/qa_joint.md, 3.3).
+BRAKING_TIMES = (0.0, 0.029405053145098104, 0.1595298477082584, 0.30348524951556866,
+                 0.3074427035365602, 0.45)
+
+
+def test_a_braking_boundary_control_arc_beats_striking_out_once(default_solution, params):
+    """The command with one boundary-control arc is admissible, feasible and 3.6 %
+    faster than (a); its Newton extremal (two contacts, mu > 0) is faster still,
+    but fails the maximum principle, so method (b) reports it as not optimal."""
+    signs, levels = (1, -1, 1, 0, 1), (0, 0, 0, -1, 0)
+    sim = simulate_command(params, BRAKING_TIMES, signs, dt=2e-6, levels=levels)
+    # Nelder-Mead ran on the RK4 step 2e-5 s: 1.4e-8 rad of excess on the finer
+    # step, worth mu * 1.4e-8 = 3e-7 rad/s
+    assert sim.violation < 2e-8
+    assert sim.final_speed == pytest.approx(3.1543158, abs=1e-6)
+    assert sim.final_speed > default_solution.direct.objective + 0.1
+    on = (sim.t > BRAKING_TIMES[3] + 1e-9) & (sim.t <= BRAKING_TIMES[4])
+    np.testing.assert_allclose(sim.tau_md[on], -params["tau_max"], rtol=1e-12)   # not clipped
+    from canonical_systems.qa_joint import solve_indirect
+    result, structure, check = solve_indirect(params, BRAKING_TIMES, signs, levels=levels)
+    assert result.status == sh.Status.STRUCTURE_VIOLATED and result.sol is not None
+    assert result.residual_norm <= 1e-9
+    assert structure.boundary_control_arcs and structure.n_contacts == 2
+    assert np.all(result.parameters > 0)
+    assert float(result.sol(params["tf"])[4]) == pytest.approx(3.1549335, abs=1e-6)
+    assert check.hamiltonian_spread < 1e-9 and check.max_violation < 1e-8
+    assert check.worst_h_gap > 1e-2 and check.min_eta < -1e-2
