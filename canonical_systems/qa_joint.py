@@ -611,7 +611,8 @@ def repair_structure(structure: QAStructure, times: npt.NDArray[np.float64],
     Returns
     -------
     (QAStructure, ndarray of shape (N + 1,)) or None
-        The new structure and its arc boundaries [s]; ``None`` without gaps.
+        The new structure and its arc boundaries [s]; ``None`` when nothing
+        changes (no gaps, or all shorter than ``MIN_ARC tf``).
     """
     if not gaps:
         return None
@@ -645,7 +646,8 @@ def repair_structure(structure: QAStructure, times: npt.NDArray[np.float64],
         sats.append(sat)
         bounds.append(a)
     bounds.append(times[-1])
-    return QAStructure(tuple(signs), tuple(sats), tuple(kinds)), np.array(bounds)
+    repaired = QAStructure(tuple(signs), tuple(sats), tuple(kinds))
+    return None if repaired == structure else (repaired, np.array(bounds))
 
 
 def _solve_structure(params: Mapping[str, Any], structure: QAStructure,

@@ -113,6 +113,7 @@ def simulate(times, signs, levels, c, steps, adjust, traj):
     """
     M, B, KP, KD, umax, tau_max, sig0 = c[0], c[1], c[2], c[3], c[4], c[5], c[6]
     smin, smax = c[7], c[8]
+    decay0 = math.exp(-30.0 * sig0)
     x = np.zeros(5)
     for i in range(5):
         traj[0, 1 + i] = 0.0
@@ -153,10 +154,14 @@ def simulate(times, signs, levels, c, steps, adjust, traj):
                         tmp[i] = x[i] + 0.5 * h * prev[i]
                 out = k1 if stage == 0 else (k2 if stage == 1 else (k3 if stage == 2 else k4))
                 phi = tmp[1] - tmp[3]
-                sig = sig0
+                # exp(15 (-phi - sig)) = exp(-30 sig) / exp(15 (phi - sig)): one
+                # exponential per stage at a fixed preset (the sweeps' hot loop)
+                sig, decay = sig0, decay0
                 if latched:
                     sig = min(max(phi, smin), smax)
-                tau_j = 40.0 * (math.exp(15.0 * (phi - sig)) - math.exp(15.0 * (-phi - sig)))
+                    decay = math.exp(-30.0 * sig)
+                grow = math.exp(15.0 * (phi - sig))
+                tau_j = 40.0 * (grow - decay / grow)
                 if level != 0.0:
                     u = min(max(boundary_command(tmp, level, KP, KD, tau_max), -umax), umax)
                 tau = KD * (u - tmp[2]) + KP * (tmp[0] - tmp[1])

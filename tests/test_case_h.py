@@ -159,6 +159,22 @@ def test_simulated_boundary_control_holds_the_torque_limit(params):
     assert np.all(np.abs(u_b) <= params["umax"])
 
 
+def test_repair_structure_replaces_failing_intervals_and_keeps_contacts():
+    from canonical_systems.qa_joint import repair_structure
+    structure = QAStructure((1, 1, 1), (1, 0, 0), (SATURATION, CONTACT_UPPER))
+    times = np.array([0.0, 0.1, 0.5, 1.0])
+    # a kink wins inside the unsaturated arc; a gap of 1e-5 tf (below MIN_ARC) is
+    # ignored; -umax wins at the end of the arc after the contact
+    gaps = [(0.2, 0.4, 1, BOUNDARY_CONTROL, -1), (0.5, 0.50001, 2, -1, -1),
+            (0.9, 1.0, 2, -1, -1)]
+    new, bounds = repair_structure(structure, times, gaps)
+    assert new.signs == (1, 1, BOUNDARY_CONTROL, 1, 1, -1)
+    assert new.sats == (1, 0, -1, 0, 0, -1)
+    assert new.kinds == (SATURATION, SWITCH, SWITCH, CONTACT_UPPER, SWITCH)
+    np.testing.assert_allclose(bounds, [0.0, 0.1, 0.2, 0.4, 0.5, 0.9, 1.0])
+    assert repair_structure(structure, times, [(0.5, 0.50001, 2, -1, -1)]) is None
+
+
 def test_structure_rejects_inconsistent_kinds():
     with pytest.raises(ValueError, match="switch without a change of the command"):
         QAStructure((1, 1), (0, 1), (SWITCH,))
