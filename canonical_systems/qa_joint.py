@@ -13,8 +13,13 @@ Two methods solve the same problem, maximise ``qdot(tf)`` from rest subject to
     (``|tau_md| = tau_max``: saturation arcs with their own right-hand side),
     and where the deflection touches the bound a contact point of the order-2
     state constraint is inserted (jump of ``lam2``, ``lam4`` by ``+-mu``).
-    The converged extremal is checked against the maximum principle
-    (:func:`check_maximum_principle`).
+    Boundary-control arcs of the torque limit (the command at a kink of
+    ``H(u)``, ``tau_md = +-tau_max``; derivation in docs/qa_joint.md, 3.1)
+    are a further arc kind.  The converged extremal is checked against the
+    maximum principle (:func:`check_maximum_principle`); where it fails, the
+    structure is repaired once (:func:`repair_structure`).  At the defaults
+    no extremal passes (docs/qa_joint.md, 3.3): the status is then
+    ``STRUCTURE_VIOLATED``.
 
 With ``adjust_stiffness`` the stiffness follows the ideal adjuster of eq. (47)
 from the moment ``t_b`` of maximal deflection on; the solution is method (a)
