@@ -364,32 +364,30 @@ def check_pontryagin(model: LinearModel, umax: float, structure: BangBangStructu
     """
     n = model.n_states
     times = result.times
-    worst = np.inf
-    h_values, h_terms = [], 0.0
-    sigma_scale = 0.0
-    samples = []
+    # All samples strictly inside the arcs, evaluated in one call of sol.
+    counts = [max(8, int(n_points * (times[k + 1] - times[k]) / (times[-1] - times[0])))
+              for k in range(structure.n_arcs)]
+    t = np.concatenate([times[k] + (times[k + 1] - times[k]) * (np.arange(m) + 0.5) / m
+                        for k, m in enumerate(counts)])
+    arc = np.repeat(np.arange(structure.n_arcs), counts)
+    y = result.sol(t)
+    signs = np.asarray(structure.signs)[arc]
+    u = umax * signs.astype(float)
     u_ratio, etas = 0.0, []
-    for k in range(structure.n_arcs):
-        a, b = times[k], times[k + 1]
-        m = max(8, int(n_points * (b - a) / (times[-1] - times[0])))
-        t = a + (b - a) * (np.arange(m) + 0.5) / m
-        y = result.sol(t)
-        if structure.signs[k] == 0:
-            u = boundary_control(model, constraint.g, y[:n])
-            u_ratio = max(u_ratio, float(np.max(np.abs(u))) / umax)
-            etas.append(boundary_multiplier(model, constraint.g,
-                                            structure.kinds[k - 1] // ENTRY, y[n:]))
-        else:
-            u = umax * structure.signs[k]
-            sigma = model.b @ y[n:]
-            samples.append((structure.signs[k], sigma))
-            sigma_scale = max(sigma_scale, np.max(np.abs(sigma)))
-        terms = y[n:] * (model.A @ y[:n] + model.b[:, None] * u)
-        h_values.append(terms.sum(axis=0))
-        h_terms = max(h_terms, float(np.max(np.abs(terms).sum(axis=0))))
-    for sign, sigma in samples:
-        worst = min(worst, float(np.min(sign * sigma)) / max(sigma_scale, 1e-300))
-    h_all = np.concatenate(h_values)
+    for k in np.flatnonzero(np.asarray(structure.signs) == 0):
+        inside = arc == k
+        u[inside] = boundary_control(model, constraint.g, y[:n, inside])
+        u_ratio = max(u_ratio, float(np.max(np.abs(u[inside]))) / umax)
+        etas.append(boundary_multiplier(model, constraint.g, structure.kinds[k - 1] // ENTRY,
+                                        y[n:, inside]))
+    bang = signs != 0
+    sigma = model.b @ y[n:, bang]
+    sigma_scale = float(np.max(np.abs(sigma))) if sigma.size else 0.0
+    worst = (float(np.min(signs[bang] * sigma)) / max(sigma_scale, 1e-300) if sigma.size
+             else np.inf)
+    terms = y[n:] * (model.A @ y[:n] + model.b[:, None] * u)
+    h_all = terms.sum(axis=0)
+    h_terms = float(np.max(np.abs(terms).sum(axis=0)))
     spread = float((h_all.max() - h_all.min()) / max(np.max(np.abs(h_all)), h_terms, 1e-300))
     violation = 0.0
     if constraint is not None:

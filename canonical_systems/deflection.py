@@ -56,8 +56,9 @@ MAX_REPAIRS = 8
 MAX_ATTEMPTS = 40
 #: A rejected step longer than this (relative to phi) is refined before repairing.
 REFINE = 1e-5
-#: First continuation step, relative to the unconstrained peak deflection.
-FIRST_STEP = 0.004
+#: First continuation step, relative to the unconstrained peak deflection
+#: (0.01: the default phi_max = 0.515 rad is reached in 2 steps; 0.004 took 4).
+FIRST_STEP = 0.01
 #: Smallest continuation step, relative to phi: where Newton needs smaller
 #: steps the structure is degenerating (e.g. a junction multiplier and the
 #: boundary-arc multiplier at the entry vanishing together); crawling closer
