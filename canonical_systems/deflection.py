@@ -249,6 +249,18 @@ def solve_deflection_case(params: Mapping[str, Any], unconstrained,
     last, last_structure, last_phi = result, unconstrained.structure, phi
     initial, step = None, FIRST_STEP * phi
     method = shooting_method(model, guess_times)
+    if phi - phi_max <= step:
+        # The first continuation step would reach the target: solve it
+        # directly from the exact start (the continuation would first re-solve
+        # the start itself).  Anything short of a checked success falls back
+        # to the continuation below.
+        target = DeflectionConstraint(DEFLECTION_GRADIENT, phi_max)
+        direct = sh.solve(bang_bang_problem(model, umax, tf, structure, guess_times, target,
+                                            state_guess=guess_y, mu_guess=mu), method)
+        if direct.success:
+            check = check_pontryagin(model, umax, structure, direct, target)
+            if check.ok:
+                return direct, structure, check, 1, tuple(changes)
     for _ in range(MAX_ATTEMPTS):
         rejected: list[tuple[float, sh.SolveResult, Any]] = []
 
