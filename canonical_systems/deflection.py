@@ -244,11 +244,12 @@ def solve_deflection_case(params: Mapping[str, Any], unconstrained,
     structure, times = insert_contact(structure, result.times, t_peak, int(np.sign(d_peak)))
     changes = [f"contact point inserted at t = {t_peak:.6g} s (deflection {d_peak:.6g} rad "
                f"reaches the bound at phi_max = {abs(d_peak):.6g} rad)"]
-    guess_y, guess_times, mu = _dense_guess(result), times, np.zeros(1)
+    guess_times, mu = times, np.zeros(1)
     steps = repairs = 0
     last, last_structure, last_phi = result, unconstrained.structure, phi
     initial, step = None, FIRST_STEP * phi
     method = shooting_method(model, guess_times)
+    guess_y = _node_guess(result, guess_times, method)
     if phi - phi_max <= step:
         # The first continuation step would reach the target: solve it
         # directly from the exact start (the continuation would first re-solve
@@ -379,6 +380,17 @@ def _singular_approach(model: LinearModel, structure: BangBangStructure,
     return (f"; before the entry into the boundary arc at {entry:.6g} s max|sigma| is "
             f"{ratio:.1e} of its largest value: the adjoints vanish there and the control "
             f"before the entry is no longer determined (non-unique early arcs)")
+
+
+def _node_guess(result: sh.SolveResult, times: npt.NDArray[np.float64],
+                method: sh.MultipleShooting) -> npt.NDArray[np.float64]:
+    """Node values (n_segments, n) for ``times`` and ``method``, read off a
+    solution's dense output in one evaluation (a callable guess costs one
+    evaluation per node)."""
+    counts = method.segments_per_arc(times.size - 1)
+    t = np.concatenate([times[k] + (times[k + 1] - times[k]) * np.arange(m) / m
+                        for k, m in enumerate(counts)])
+    return np.ascontiguousarray(result.sol(t).T)
 
 
 def _dense_guess(result: sh.SolveResult) -> sh.problem.StateGuess:
