@@ -80,6 +80,10 @@ class AffineArcPropagator:
         self._out = np.empty(problem.n_states)
         # (A_k, c_k) depend on the arc, the parameters and the constants only.
         self._cache: dict[tuple[int, bytes, bytes], tuple] = {}
+        # Arcs whose (A_k, c_k) do not involve the parameters (e.g. when the
+        # parameters are jump multipliers): their matrices survive a Newton
+        # step that changes the parameters.
+        self._parameter_free: dict[int, bool] = {}
 
     def _f(self, arc: int, t: float, y: npt.NDArray[np.float64],
            p: npt.NDArray[np.float64]) -> npt.NDArray[np.float64] | None:
@@ -94,13 +98,30 @@ class AffineArcPropagator:
         Autonomy is checked once (:meth:`check_affine`), so later calls reuse
         the matrices of the same arc, parameters and constants.
         """
-        key = (arc, p.tobytes(), self.constants.tobytes())
+        if p.size and arc not in self._parameter_free:
+            free = self._is_parameter_free(arc, t, p)
+            if free is None:
+                return None
+            self._parameter_free[arc] = free
+        key = (arc, b"" if self._parameter_free.get(arc, True) else p.tobytes(),
+               self.constants.tobytes())
         if key in self._cache:
             return self._cache[key]
         matrices = self._probe(arc, t, p)
         if matrices is not None:
             self._cache[key] = matrices
         return matrices
+
+    def _is_parameter_free(self, arc: int, t: float, p: npt.NDArray[np.float64]) -> bool | None:
+        """Whether ``(A, c)`` of ``arc`` are bitwise the same at ``p`` and at two
+        distant parameter vectors (all entries moved by about their size, in
+        opposite directions); None on a user error."""
+        probes = [self._probe(arc, t, q) for q in (p, p + 0.5 * (1.0 + np.abs(p)),
+                                                   p - 0.7 * (1.0 + np.abs(p)))]
+        if any(probe is None for probe in probes):
+            return None
+        (A, c, _), rest = probes[0], probes[1:]
+        return all(np.array_equal(A, B) and np.array_equal(c, d) for B, d, _ in rest)
 
     def _probe(self, arc: int, t: float, p: npt.NDArray[np.float64]):
         """``(A, c, scale)``: the affine map and the balancing of ``[[A, c], [0, 0]]``."""
@@ -193,6 +214,9 @@ class AffineArcPropagator:
         code = self._propagate(z, p, y_end, S)
         if code != OK or not with_sens:
             return code, y_end, np.empty((lay.n_segments, n, 0)) if S is None else S
+        if all(self._parameter_free.get(arc, False) for arc in range(len(lay.segments_per_arc))):
+            S[:, :, n + 2:] = 0.0          # no arc sees the parameters
+            return OK, y_end, S
         shifted = np.empty_like(y_end)
         for j in range(n_p):
             delta = _SQRT_EPS * max(1.0, abs(p[j]))

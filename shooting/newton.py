@@ -104,7 +104,9 @@ class _Factorization:
 
 
 def _scaled_norm(dz: npt.NDArray[np.float64], z: npt.NDArray[np.float64]) -> float:
-    return float(np.sqrt(np.mean((dz / np.maximum(np.abs(z), 1.0)) ** 2))) if dz.size else 0.0
+    # A wild trial step may overflow: inf is the right answer (the step is damped).
+    with np.errstate(over="ignore"):
+        return float(np.sqrt(np.mean((dz / np.maximum(np.abs(z), 1.0)) ** 2))) if dz.size else 0.0
 
 
 def kernel_status(code: int) -> Status:
