@@ -738,6 +738,9 @@ def solve_stiffness_case(case: str, params: Mapping[str, Any], verbose: int = 0)
 G_INTERVALS = 60
 G_SAMPLES = 3
 G_STARTS = ("case_a_max", "case_a_0.25")
+#: Solved neighbour of the torque-limited design (docs/stiffness.md), start of
+#: the continuation in ``tf`` and ``tau_J_max`` when the grid seeds fail.
+G_TORQUE_NEIGHBOUR = {"tf": 1.0, "tau_J_max": 10.0}
 
 
 def solve_g(params: Mapping[str, Any], n_intervals: int = G_INTERVALS,
@@ -748,10 +751,13 @@ def solve_g(params: Mapping[str, Any], n_intervals: int = G_INTERVALS,
     intervals, the bound sampled :data:`G_SAMPLES` times per interval) is
     always computed: it seeds the arc structure of the torque-limited spring
     and is kept in ``solution.direct``.  The MPBVP and its checks are those
-    of :func:`.stiffness_constrained.solve_constrained`.  If they fail, the
-    case-F optimum (:func:`solve_f`) is solved with the case-G kernels and
-    checked against the bound: where the bound is inactive it is the case-G
-    optimum.
+    of :func:`.stiffness_constrained.solve_constrained`.  Under the torque
+    limit, the solution at :data:`G_TORQUE_NEIGHBOUR` (other parameters
+    unchanged) is also continued to ``tf`` and ``tau_J_max``
+    (:func:`.stiffness_constrained.continue_torque`) and the better checked
+    extremal is kept.  If both fail, the case-F optimum (:func:`solve_f`) is
+    solved with the case-G kernels and checked against the bound: where the
+    bound is inactive it is the case-G optimum.
 
     Returns
     -------
@@ -760,12 +766,30 @@ def solve_g(params: Mapping[str, Any], n_intervals: int = G_INTERVALS,
         :func:`.stiffness_constrained.check_pontryagin_g` passed.
     """
     from .direct_stiffness import solve_direct
-    from .stiffness_constrained import FREE, ConstrainedStructure, solve_constrained
+    from .stiffness_constrained import (FREE, ConstrainedStructure, continue_torque,
+                                        solve_constrained)
 
     started = time.perf_counter() if started is None else started
     direct = solve_direct("G", params, n_intervals=n_intervals, samples=G_SAMPLES,
                           starts=G_STARTS)
     solution = solve_constrained(params, direct, verbose=verbose, started=started)
+    neighbour = {**params, **G_TORQUE_NEIGHBOUR}
+    if "tau_J_max" in params and neighbour != dict(params):
+        # The grid seeds may miss the structure or give a worse local extremal
+        # (tf = 1.05 s: 7.0612 against 7.1087 rad/s by continuation): the better wins.
+        start = solve_g(neighbour, n_intervals, verbose=verbose)
+        if start.result.success:
+            if verbose:
+                print(f"  continuation from {G_TORQUE_NEIGHBOUR}")
+            continued = continue_torque(start, {key: params[key] for key in G_TORQUE_NEIGHBOUR})
+            if continued.result.success and not (solution.result.success and
+                                                 solution.objective >= continued.objective):
+                solution = replace(continued, direct=direct,
+                                   wall_time=time.perf_counter() - started)
+            elif not solution.result.success:
+                why = continued.structure_changes[-1]
+                solution = replace(solution, result=replace(
+                    solution.result, message=f"{solution.result.message} Also: {why}."))
     if solution.result.success:
         return solution
     # The bound may be inactive (short tf): then the case-F optimum, solved again

@@ -18,7 +18,14 @@ arc and junction conditions in :mod:`.stiffness_constrained_kernels`:
   ``K = tau_J_max/|phi|``.  The arc structure and the junction-time guesses
   are read off every run of the direct transcription (:func:`structure_from_grid`),
   refined by switching-time optimisation and solved; the best extremal that
-  passes the checks is returned.
+  passes the checks is returned.  Repairs insert torque arcs where a
+  ``KJ_max`` arc exceeds the limit and touch points of ``|phi| <=
+  tau_J_max/KJ_min`` where the stiffness would fall below ``KJ_min``;
+  :func:`continue_torque` follows a solution in ``tau_J_max`` and ``tf``.
+  Past the point where the adjoints before the touch vanish (``tau_J_max <
+  9.0456`` N m or ``tf > 1.0758`` s at the other defaults) no checked
+  extremal is found and a failure is returned; the switching-time direct
+  optimum there is :func:`torque_launch_value`.
 
 Every reported success has passed :func:`check_pontryagin_g`: the sign of
 both switching functions on every free arc, the sign of the multipliers of
@@ -44,7 +51,8 @@ from .stiffness import STATE_NAMES, StiffnessCheck, _arc_samples, _violated, sho
 from .stiffness_constrained_kernels import (CONTINUITY, DEFLECTION_ARC, DEFLECTION_ENTRY,
                                             DEFLECTION_EXIT, FREE, HEADER, KIND_SIZES,
                                             LEAVE_REST, RESONANT_SWITCH, SWITCH_U1, SWITCH_U2,
-                                            TORQUE_ARC, TORQUE_JUNCTION, constrained_interior,
+                                            TORQUE_ARC, TORQUE_JUNCTION, TORQUE_TOUCH,
+                                            constrained_interior,
                                             constrained_rhs)
 from .stiffness_kernels import stiffness_boundary
 
@@ -57,9 +65,12 @@ __all__ = [
     "constant_bound_representative",
     "constant_stiffness_bound",
     "constrained_problem",
+    "continue_torque",
     "controls_g",
     "solve_constrained",
     "structure_from_grid",
+    "switching_time_value",
+    "torque_launch_value",
 ]
 
 #: Link speed (rad/s) at which the constant-bound representative enters the bound.
@@ -113,7 +124,7 @@ class ConstrainedStructure:
 
     @property
     def n_jumps(self) -> int:
-        return self.kinds.count(DEFLECTION_EXIT)
+        return self.kinds.count(DEFLECTION_EXIT) + self.kinds.count(TORQUE_TOUCH)
 
     def interior_sizes(self) -> tuple[int, ...]:
         return tuple(KIND_SIZES[kind] for kind in self.kinds)
@@ -131,7 +142,7 @@ class ConstrainedStructure:
 
         marks = {SWITCH_U1: "|u1", SWITCH_U2: "|u2", TORQUE_JUNCTION: "|tj",
                  RESONANT_SWITCH: "|u1r", CONTINUITY: "|", LEAVE_REST: "|rest",
-                 DEFLECTION_ENTRY: "|in", DEFLECTION_EXIT: "|out"}
+                 DEFLECTION_ENTRY: "|in", DEFLECTION_EXIT: "|out", TORQUE_TOUCH: "|tt"}
         return " ".join(arc(k) if k == 0 else f"{marks[self.kinds[k - 1]]} {arc(k)}"
                         for k in range(self.n_arcs))
 
@@ -147,7 +158,7 @@ def pack_constants(params: Mapping[str, float], structure: ConstrainedStructure,
     """Constants ``c`` of the kernels (layout in :mod:`.stiffness_constrained_kernels`)."""
     half_period = np.pi * np.sqrt(params["M"] / params["KJ_max"])
     header = [params["M"], params["umax"], structure.n_arcs, params.get("phi_max", 0.0),
-              params.get("tau_J_max", 0.0), half_period, v_entry]
+              params.get("tau_J_max", 0.0), half_period, v_entry, params["KJ_min"]]
     assert len(header) == HEADER
     K = np.where(np.asarray(structure.stiff) == 1, params["KJ_max"], params["KJ_min"])
     return np.concatenate([header, structure.signs, K, structure.modes,
@@ -180,7 +191,8 @@ def simulated_guess(structure: ConstrainedStructure, constants: npt.NDArray[np.f
     [theta, q, qdot]``, e.g. the direct transcription's trajectory) is
     given; the adjoints end at ``e3`` and are integrated backwards along
     those states, jumping by ``-nu s (e1 - e2)`` across the exits of
-    constant-bound arcs.  Newton then mainly has to move the times.
+    constant-bound arcs and the torque touch points.  Newton then mainly has
+    to move the times.
     """
     times = np.asarray(times, dtype=float)
     p = np.asarray(nu, dtype=float)
@@ -206,7 +218,8 @@ def simulated_guess(structure: ConstrainedStructure, constants: npt.NDArray[np.f
         forward = [states] * structure.n_arcs
     adjoints = [None] * structure.n_arcs
     lam = np.array([0.0, 0.0, 1.0])
-    ranks = [k for k in range(1, structure.n_arcs) if structure.kinds[k - 1] == DEFLECTION_EXIT]
+    ranks = [k for k in range(1, structure.n_arcs)
+             if structure.kinds[k - 1] in (DEFLECTION_EXIT, TORQUE_TOUCH)]
     for k in range(structure.n_arcs - 1, -1, -1):
         y_end = np.concatenate([forward[k](times[k + 1])[:3], lam])
         run = solve_ivp(f(k), (times[k + 1], times[k]), y_end, rtol=1e-10, atol=1e-12,
@@ -214,7 +227,8 @@ def simulated_guess(structure: ConstrainedStructure, constants: npt.NDArray[np.f
         adjoints[k] = run.sol
         lam = run.y[3:, -1]
         if k in ranks:
-            s = np.sign(structure.modes[k - 1])
+            s = (structure.signs[k] if structure.kinds[k - 1] == TORQUE_TOUCH
+                 else np.sign(structure.modes[k - 1]))
             lam = lam - p[ranks.index(k)] * s * np.array([1.0, -1.0, 0.0])
     return _SimulatedGuess(tuple(forward), tuple(adjoints))
 
@@ -234,7 +248,7 @@ def constrained_problem(params: Mapping[str, float], structure: ConstrainedStruc
     times : array_like, shape (n_arcs + 1,)
         Guessed arc boundaries ``0 < ... < tf``.
     nu_guess : array_like, shape (n_jumps,)
-        Adjoint jumps at the exits of constant-bound arcs.
+        Adjoint jumps at the exits of constant-bound arcs and touch points.
     v_entry : float
         Entry speed of the constant-bound representative (rad/s).
     states : callable, optional
@@ -406,6 +420,22 @@ def constant_bound_optimum(params: Mapping[str, float]) -> float:
     ``qdot(tf) - umax <= sqrt(W(t*)) <= sqrt(KJ_max/M) phi_max``.
     """
     return float(params["umax"] + params["phi_max"] * np.sqrt(params["KJ_max"] / params["M"]))
+
+
+def torque_launch_value(params: Mapping[str, float]) -> float:
+    """``umax + tau_J_max sqrt((2/KJ_min - 1/KJ_max)/M)`` (rad/s): ``qdot(tf)`` of
+    the launch from the touch state ``(phi, qdot) = (tau_J_max/KJ_min, umax)``
+    of the torque-limited design (a torque arc at ``u1 = umax`` until ``K =
+    KJ_max``, then ``KJ_max`` until ``phi = 0``).
+
+    Past the touch points solved by :func:`continue_torque` (``tau_J_max``
+    below about 9.045 N m or ``tf`` above about 1.076 s at the other
+    defaults) the switching-time direct optimum equals this value (measured
+    to 1e-5, docs/stiffness.md); that it bounds every admissible control, as
+    :func:`constant_bound_optimum` does for the constant bound, is not proven.
+    """
+    return float(params["umax"] + params["tau_J_max"] * np.sqrt(
+        (2.0 / params["KJ_min"] - 1.0 / params["KJ_max"]) / params["M"]))
 
 
 def constant_stiffness_bound(params: Mapping[str, float], K: float) -> float:
@@ -791,7 +821,8 @@ def solve_constrained(params: Mapping[str, Any], direct, verbose: int = 0,
                       ) -> ConstrainedSolution:
     """Case G by multiple shooting, either design; ``direct`` is the direct
     transcription of the same parameters (seed of the torque case, kept as
-    the cross-check).  ``candidates`` (list of ``(structure, times, nu,
+    the cross-check; None with ``candidates``, e.g. in a continuation
+    step).  ``candidates`` (list of ``(structure, times, nu,
     switching_objective)``) replaces the design's own seeds.  Never raises
     for a failed solve: a structure that cannot be built or fails
     :func:`check_pontryagin_g` is returned with status STRUCTURE_VIOLATED."""
@@ -823,20 +854,23 @@ def solve_constrained(params: Mapping[str, Any], direct, verbose: int = 0,
             if check.ok:
                 break
             result = _violated(result, check.message)
-            repaired = _insert_torque_arcs(params, structure, result)
+            repaired = (_insert_torque_arcs(params, structure, result)
+                        or _insert_touches(params, structure, result))
             if repaired is None:
                 break
-            structure, times, switching_objective = repaired
+            structure, times, nu, switching_objective = repaired
         value = float(result.sol(result.final_time)[2]) if result.sol is not None else -np.inf
         if verbose:
             print(f"    {result.status_name}, qdot(tf) = {value:.10g}")
         if best is None or (result.success and (not best[0].success or value > best[-1])):
             best = (result, structure, check, switching_objective, value)
     result, structure, check, switching_objective, _ = best
-    cross = f"direct transcription {direct.objective:.10g} rad/s ({direct.u.size} intervals)"
+    cross = ([f"direct transcription {direct.objective:.10g} rad/s ({direct.u.size} intervals)"]
+             if direct is not None else [])
     if np.isfinite(switching_objective):
-        cross += f", switching-time optimum {switching_objective:.10g} rad/s"
-    result = replace(result, message=f"{result.message} Cross-check: {cross}.")
+        cross.append(f"switching-time optimum {switching_objective:.10g} rad/s")
+    if cross:
+        result = replace(result, message=f"{result.message} Cross-check: {', '.join(cross)}.")
     return ConstrainedSolution("G", params, structure, result, check, direct,
                                time.perf_counter() - started,
                                [f"arc structure {structure.label()}"], switching_objective)
@@ -850,8 +884,9 @@ def _insert_torque_arcs(params, structure: ConstrainedStructure, result: sh.Solv
 
     Returns
     -------
-    (structure, times, switching_objective) or None
-        None if no ``KJ_max`` arc violates the bound (or without torque limit).
+    (structure, times, nu, switching_objective) or None
+        ``nu`` is empty (touch points are merged away); None if no ``KJ_max``
+        arc violates the bound (or without torque limit).
     """
     if _bound_of(params) != "tau_J_max":
         return None
@@ -879,7 +914,151 @@ def _insert_torque_arcs(params, structure: ConstrainedStructure, result: sh.Solv
     structure, times = _torque_structure(np.array(signs), np.array(stiff), np.array(modes), times)
     times, value = refine_torque_times(params, structure, times)
     structure, times = _torque_structure(structure.signs, structure.stiff, structure.modes, times)
-    return structure, times, value
+    return structure, times, np.zeros(0), value
+
+
+def _insert_touches(params, structure: ConstrainedStructure, result: sh.SolveResult,
+                    n_points: int = 4001):
+    """Structure repair of the torque-limited design: a touch point (kind 10) of
+    ``s phi <= tau_J_max/KJ_min`` at the deflection peak of every ``KJ_min`` or
+    torque arc of ``result`` whose deflection exceeds ``tau_J_max/KJ_min``
+    (there the stiffness would have to fall below ``KJ_min``); ``s`` is the
+    sign of ``u1`` on the arc, the peak is where ``qdot = umax s``.
+
+    Returns
+    -------
+    (structure, times, nu, switching_objective) or None
+        The arc is split at the peak, the new jump multiplier starts at 0 and
+        the others keep their values of ``result``; ``switching_objective``
+        is :func:`switching_time_value`.  None if no arc exceeds the limit.
+    """
+    if _bound_of(params) != "tau_J_max":
+        return None
+    limit = params["tau_J_max"] / params["KJ_min"]
+    signs, stiff, modes, kinds, times, nu = [], [], [], [], [0.0], []
+    jumps = iter(result.parameters)
+    for k in range(structure.n_arcs):
+        if k:
+            kinds.append(structure.kinds[k - 1])
+            if kinds[-1] in (DEFLECTION_EXIT, TORQUE_TOUCH):
+                nu.append(next(jumps))
+        arc = (structure.signs[k], structure.stiff[k], structure.modes[k])
+        t = _arc_samples(result.times, k, n_points)
+        y = result.sol(t)
+        excess = arc[0] * (y[0] - y[1]) - limit
+        peak = int(np.argmax(excess))
+        if (abs(arc[2]) == TORQUE_ARC or (arc[2] == FREE and arc[1] == 0)) and \
+                arc[0] != 0 and excess[peak] > 0.0:
+            signs.append(arc[0]), stiff.append(arc[1]), modes.append(arc[2])
+            kinds.append(TORQUE_TOUCH), nu.append(0.0), times.append(t[peak])
+        signs.append(arc[0]), stiff.append(arc[1]), modes.append(arc[2])
+        times.append(result.times[k + 1])
+    if len(signs) == structure.n_arcs:
+        return None
+    repaired = ConstrainedStructure(tuple(signs), tuple(stiff), tuple(modes), tuple(kinds))
+    times = np.array(times)
+    return repaired, times, np.array(nu), switching_time_value(params, repaired, times)
+
+
+def switching_time_value(params: Mapping[str, float], structure: ConstrainedStructure,
+                         times: npt.ArrayLike, samples: int = 100) -> float:
+    """Switching-time direct optimum (:func:`refine_torque_times`) of the control
+    structure of a torque-limited extremal, started at its arc boundaries
+    ``times``: touch points are not control switches and are merged away (the
+    inequality constraints of the direct method, sampled ``samples`` times per
+    arc, handle them; with the default 12 samples the peak between samples
+    is missed and the value is 3e-4 high at a touch, with 100 1e-5).
+
+    Returns
+    -------
+    float
+        ``qdot(tf)`` (rad/s), NaN if the structure cannot be refined.
+    """
+    try:
+        merged, times = _torque_structure(structure.signs, structure.stiff, structure.modes,
+                                          np.asarray(times, dtype=float))
+    except ValueError:
+        return float("nan")
+    return refine_torque_times(params, merged, times, samples)[1]
+
+
+def continue_torque(solution: ConstrainedSolution, target: Mapping[str, float],
+                    first_step: float = 0.25, min_step: float = 1e-3) -> ConstrainedSolution:
+    """Natural continuation of a checked torque-limited solution in ``tau_J_max``
+    and/or ``tf`` (linear path from ``solution.params`` to ``target``).
+
+    Each step is warm-started from the previous extremal: its structure, its
+    jump multipliers and its arc boundaries (interior times shifted with
+    ``tf``, so that the launch keeps its distance to ``tf``; scaled with
+    ``tf`` if the shift would reorder them); the node values are simulated
+    along these arcs (:func:`simulated_guess`).  Each step is solved, checked
+    and repaired by :func:`solve_constrained` (torque arcs where a ``KJ_max``
+    arc exceeds the limit, touch points where the stiffness would fall below
+    ``KJ_min``).  A failed step is halved; the continuation stops below
+    ``min_step`` (a fraction of the path).
+
+    Parameters
+    ----------
+    solution : ConstrainedSolution
+        A successful solution of the torque-limited design.
+    target : mapping
+        New values of ``tau_J_max`` and/or ``tf``.
+    first_step, min_step : float
+        Fractions of the path.
+
+    Returns
+    -------
+    ConstrainedSolution
+        At ``target`` (with the switching-time direct optimum of its structure
+        as ``switching_objective`` and ``solution.direct`` kept), or the
+        failed step (status not CONVERGED) where the continuation stopped.
+    """
+    started = time.perf_counter()
+    start = dict(solution.params)
+    reached, step, current, steps = 0.0, first_step, solution, 0
+    path = ", ".join(f"{key} {start[key]:.6g} -> {value:.6g}" for key, value in target.items()
+                     if value != start[key])
+    while reached < 1.0:
+        trial_at = min(1.0, reached + step)
+        params = {**start, **{key: start[key] + trial_at * (value - start[key])
+                              for key, value in target.items()}}
+        trial = _continuation_step(current, params)
+        steps += 1
+        if trial.result.success:
+            current, reached, step = trial, trial_at, 1.5 * step
+            continue
+        step *= 0.5
+        if step < min_step:
+            why = (f"continuation ({path}) stopped at {reached:.4g} of the path "
+                   f"after {steps} steps")
+            return replace(trial, result=replace(trial.result,
+                                                 message=f"{trial.result.message} ({why})"),
+                           direct=solution.direct, wall_time=time.perf_counter() - started,
+                           structure_changes=trial.structure_changes + [why])
+    value = switching_time_value(current.params, current.structure, current.result.times)
+    done = f"continuation ({path}) in {steps} steps"
+    message = (f"{current.result.message} Reached by {done}; switching-time optimum "
+               f"{value:.10g} rad/s.")
+    return replace(current, result=replace(current.result, message=message),
+                   direct=solution.direct, switching_objective=value,
+                   wall_time=time.perf_counter() - started,
+                   structure_changes=current.structure_changes + [done])
+
+
+def _continuation_step(current: ConstrainedSolution, params: Mapping[str, float]
+                       ) -> ConstrainedSolution:
+    """Solve at ``params`` from ``current`` (times shifted with ``tf``, else scaled)."""
+    old, tf = current.result.times, float(params["tf"])
+    shifted = np.concatenate([[0.0], old[1:-1] + (tf - old[-1]), [tf]])
+    trial = None
+    for times in (shifted, old * (tf / old[-1])):
+        if np.any(np.diff(times) <= 0):
+            continue
+        trial = solve_constrained(params, None, candidates=[
+            (current.structure, times, current.result.parameters, float("nan"))])
+        if trial.result.success:
+            break
+    return trial
 
 
 def _torque_candidates(params, direct) -> tuple[list, list[str]]:

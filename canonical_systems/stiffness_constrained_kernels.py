@@ -40,11 +40,16 @@ unless stated, and every kind writes the 6 continuity rows first:
 * ``9``: exit of a constant-bound arc: ``qdot = umax * sign`` of the next arc
   (the interior control ``u1 = qdot`` reaches its bound), and the adjoint
   jump ``lam(t+) = lam(t-) + nu s (e1 - e2)`` with the multiplier
-  ``nu >= 0`` the unknown parameter of the same rank (7 rows).
+  ``nu >= 0`` the unknown parameter of the same rank (7 rows);
+* ``10``: touch point of ``s phi <= tau_J_max / KJ_min`` (the torque limit
+  where the stiffness is at ``KJ_min``), ``s`` the sign of ``u1`` on both
+  sides: ``s KJ_min phi - tau_J_max = 0`` and ``qdot = umax s`` (``phi' =
+  0``), with the jump of kind 9 (8 rows); the multipliers ``nu`` of kinds 9
+  and 10 are numbered together in time order.
 
 Constants ``c``::
 
-    [M, umax, n_arcs, phi_max, tau_J_max, half_period, v_entry,
+    [M, umax, n_arcs, phi_max, tau_J_max, half_period, v_entry, KJ_min,
      sign_0 .. sign_{N-1}, K_0 .. K_{N-1}, mode_0 .. mode_{N-1}, kind_1 .. kind_{N-1}]
 
 ``K_k`` (N m/rad) is the stiffness of a free or constant-bound arc (unused on
@@ -68,13 +73,15 @@ CONTINUITY = 6
 LEAVE_REST = 7
 DEFLECTION_ENTRY = 8
 DEFLECTION_EXIT = 9
+TORQUE_TOUCH = 10
 
 #: Rows of each interior kind.
 KIND_SIZES = {SWITCH_U1: 7, SWITCH_U2: 7, TORQUE_JUNCTION: 7, RESONANT_SWITCH: 7,
-              CONTINUITY: 6, LEAVE_REST: 8, DEFLECTION_ENTRY: 8, DEFLECTION_EXIT: 7}
+              CONTINUITY: 6, LEAVE_REST: 8, DEFLECTION_ENTRY: 8, DEFLECTION_EXIT: 7,
+              TORQUE_TOUCH: 8}
 
 #: Length of the header of ``c``.
-HEADER = 7
+HEADER = 8
 
 
 @rhs_kernel
@@ -135,16 +142,21 @@ def constrained_interior(k, times, yl, yr, p, c, out):
         s = 1.0 if c[modes + k] > 0.0 else -1.0
         out[6] = s * phi - c[3]
         out[7] = yl[2] - c[6]
-    elif kind == 9.0:
-        s = 1.0 if c[modes + k - 1] > 0.0 else -1.0
+    elif kind == 9.0 or kind == 10.0:
+        if kind == 9.0:
+            s = 1.0 if c[modes + k - 1] > 0.0 else -1.0
+            out[6] = yl[2] - c[1] * c[HEADER + k]
+        else:
+            s = c[HEADER + k]
+            out[6] = yl[2] - c[1] * s
+            out[7] = s * c[7] * phi - c[4]
         rank = 0
         for j in range(1, k):
-            if c[kinds + j - 1] == 9.0:
+            if c[kinds + j - 1] == 9.0 or c[kinds + j - 1] == 10.0:
                 rank += 1
         nu = p[rank]
         out[3] = yr[3] - yl[3] - nu * s
         out[4] = yr[4] - yl[4] + nu * s
-        out[6] = yl[2] - c[1] * c[HEADER + k]
     else:
         return 1
     return 0

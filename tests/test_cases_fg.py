@@ -348,3 +348,60 @@ def test_g_short_horizon_starts_from_the_case_f_optimum():
     assert limited.objective == pytest.approx(2.2108006496, rel=1e-8)
     assert limited.objective < short.objective
 
+
+
+def test_g_torque_continuation_enters_a_touch_point(g_torque):
+    """Continuation in tau_J_max from the default torque optimum: below about
+    9.09 N m the launch arc would need K < KJ_min at its deflection peak; the
+    repair inserts a touch point of phi <= tau_J_max/KJ_min there (qdot = umax,
+    adjoint jump nu > 0).  All checks pass (K within its bounds on both torque
+    pieces), the switching-time direct optimum of the same controls agrees to
+    1e-3 (measured 1e-5 with 100 samples per arc) and is not above it by more.
+    Measured 6.5845247029 rad/s at 9.06 N m."""
+    from canonical_systems.stiffness_constrained import TORQUE_TOUCH, continue_torque
+
+    sol = continue_torque(g_torque, {"tau_J_max": 9.06})
+    assert sol.result.success, sol.result.message
+    assert sol.check.ok and sol.check.max_violation < 1e-9
+    assert sol.structure.label() == ("(-,min) |u2 (-,tau-) |tj (-,max) |u1 (+,max) |u2 (+,min) "
+                                     "|u2 (+,tau+) |tt (+,tau+) |tj (+,max)")
+    assert sol.objective == pytest.approx(6.5845247029, rel=1e-8)
+    assert sol.switching_objective == pytest.approx(sol.objective, rel=1e-3)
+    assert sol.objective >= sol.switching_objective * (1 - 1e-3)
+    # The touch: the deflection peak at tau_J_max/KJ_min with qdot = umax, nu > 0.
+    k = sol.structure.kinds.index(TORQUE_TOUCH) + 1
+    y = sol.result.sol(sol.result.times[k])
+    assert y[0] - y[1] == pytest.approx(9.06 / TAU["KJ_min"], rel=1e-9)
+    assert y[2] == pytest.approx(TAU["umax"], rel=1e-9)
+    assert sol.result.parameters[0] > 1.0
+    # A lower torque limit gives less than the default optimum (6.9726).
+    assert sol.objective < g_torque.objective
+
+
+@pytest.mark.parametrize("target, stop", [({"tau_J_max": 8.0}, 9.0456),
+                                          ({"tf": 1.2}, 1.0758)])
+def test_g_torque_continuation_reports_where_the_adjoints_vanish(g_torque, target, stop):
+    """tau_J_max = 8 N m and tf = 1.2 s are not solved by the indirect method: past
+    tau_J_max = 9.0456 N m (tf = 1.0758 s) the adjoints before the touch point
+    shrink to zero and change sign (the optimum before the touch is not unique,
+    as in the constant-bound design), the touch structure fails the check and
+    the continuation reports a failure, never a success.  The switching-time
+    direct method, started from the stuck extremal, reaches the launch value
+    umax + tau_J_max sqrt((2/KJ_min - 1/KJ_max)/M) from the touch state at
+    tf = 1.2 s (7.164414; measured 7.164435 with 200 samples per arc)."""
+    from canonical_systems.stiffness_constrained import (continue_torque, switching_time_value,
+                                                         torque_launch_value)
+
+    failed = continue_torque(g_torque, target)
+    assert not failed.result.success and not failed.check.ok
+    assert "sigma1 disagrees" in failed.check.message
+    (key, value), = target.items()
+    assert failed.params[key] == pytest.approx(stop, abs=1e-3)
+    if key == "tf":
+        params = {**TAU, "tf": value}
+        old = failed.result.times
+        times = np.concatenate([[0.0], old[1:-1] + value - old[-1], [value]])
+        launch = torque_launch_value(params)
+        assert launch == pytest.approx(7.1644140030, rel=1e-10)
+        assert switching_time_value(params, failed.structure, times, 200) == pytest.approx(
+            launch, rel=1e-5)
