@@ -739,8 +739,12 @@ G_INTERVALS = 60
 G_SAMPLES = 3
 G_STARTS = ("case_a_max", "case_a_0.25")
 #: Solved neighbour of the torque-limited design (docs/stiffness.md), start of
-#: the continuation in ``tf`` and ``tau_J_max`` when the grid seeds fail.
+#: the continuation in ``tf`` and ``tau_J_max`` (the better of it and the grid
+#: seeds is returned).
 G_TORQUE_NEIGHBOUR = {"tf": 1.0, "tau_J_max": 10.0}
+#: Second continuation path: ``tau_J_max`` first at this fraction of the shorter
+#: of both ``tf`` (no touch point there at the defaults), then ``tf``.
+G_TF_DETOUR = 0.9
 
 
 def solve_g(params: Mapping[str, Any], n_intervals: int = G_INTERVALS,
@@ -754,10 +758,12 @@ def solve_g(params: Mapping[str, Any], n_intervals: int = G_INTERVALS,
     of :func:`.stiffness_constrained.solve_constrained`.  Under the torque
     limit, the solution at :data:`G_TORQUE_NEIGHBOUR` (other parameters
     unchanged) is also continued to ``tf`` and ``tau_J_max``
-    (:func:`.stiffness_constrained.continue_torque`) and the better checked
-    extremal is kept.  If both fail, the case-F optimum (:func:`solve_f`) is
-    solved with the case-G kernels and checked against the bound: where the
-    bound is inactive it is the case-G optimum.
+    (:func:`.stiffness_constrained.continue_torque`; if the straight path
+    fails and ``tau_J_max`` changes, ``tau_J_max`` first at
+    :data:`G_TF_DETOUR` times the shorter ``tf``, then ``tf``) and the better
+    checked extremal is kept.  If both fail, the case-F optimum
+    (:func:`solve_f`) is solved with the case-G kernels and checked against
+    the bound: where the bound is inactive it is the case-G optimum.
 
     Returns
     -------
@@ -781,7 +787,14 @@ def solve_g(params: Mapping[str, Any], n_intervals: int = G_INTERVALS,
         if start.result.success:
             if verbose:
                 print(f"  continuation from {G_TORQUE_NEIGHBOUR}")
-            continued = continue_torque(start, {key: params[key] for key in G_TORQUE_NEIGHBOUR})
+            target = {key: params[key] for key in G_TORQUE_NEIGHBOUR}
+            continued = continue_torque(start, target)
+            if (not continued.result.success
+                    and target["tau_J_max"] != G_TORQUE_NEIGHBOUR["tau_J_max"]):
+                detour = G_TF_DETOUR * min(target["tf"], G_TORQUE_NEIGHBOUR["tf"])
+                first = continue_torque(start, {**target, "tf": detour})
+                if first.result.success:
+                    continued = continue_torque(first, {"tf": target["tf"]})
             if continued.result.success and not (solution.result.success and
                                                  solution.objective >= continued.objective):
                 solution = replace(continued, direct=direct,

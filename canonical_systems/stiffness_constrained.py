@@ -23,9 +23,9 @@ arc and junction conditions in :mod:`.stiffness_constrained_kernels`:
   tau_J_max/KJ_min`` where the stiffness would fall below ``KJ_min``;
   :func:`continue_torque` follows a solution in ``tau_J_max`` and ``tf``.
   Past the point where the adjoints before the touch vanish (``tau_J_max <
-  9.0456`` N m or ``tf > 1.0758`` s at the other defaults) no checked
-  extremal is found and a failure is returned; the switching-time direct
-  optimum there is :func:`torque_launch_value`.
+  9.0456`` N m or ``tf > 1.0758`` s at the other defaults) the optimum is
+  not unique and its value is :func:`torque_launch_value`; the solved
+  representative rests first (:func:`prepend_rest`).
 
 Every reported success has passed :func:`check_pontryagin_g`: the sign of
 both switching functions on every free arc, the sign of the multipliers of
@@ -51,7 +51,8 @@ from .stiffness import STATE_NAMES, StiffnessCheck, _arc_samples, _violated, sho
 from .stiffness_constrained_kernels import (CONTINUITY, DEFLECTION_ARC, DEFLECTION_ENTRY,
                                             DEFLECTION_EXIT, FREE, HEADER, KIND_SIZES,
                                             LEAVE_REST, RESONANT_SWITCH, SWITCH_U1, SWITCH_U2,
-                                            TORQUE_ARC, TORQUE_JUNCTION, TORQUE_TOUCH,
+                                            FIXED_DURATION, TORQUE_ARC, TORQUE_JUNCTION,
+                                            TORQUE_TOUCH,
                                             constrained_interior,
                                             constrained_rhs)
 from .stiffness_kernels import stiffness_boundary
@@ -66,6 +67,7 @@ __all__ = [
     "constant_stiffness_bound",
     "constrained_problem",
     "continue_torque",
+    "prepend_rest",
     "controls_g",
     "solve_constrained",
     "structure_from_grid",
@@ -142,7 +144,8 @@ class ConstrainedStructure:
 
         marks = {SWITCH_U1: "|u1", SWITCH_U2: "|u2", TORQUE_JUNCTION: "|tj",
                  RESONANT_SWITCH: "|u1r", CONTINUITY: "|", LEAVE_REST: "|rest",
-                 DEFLECTION_ENTRY: "|in", DEFLECTION_EXIT: "|out", TORQUE_TOUCH: "|tt"}
+                 DEFLECTION_ENTRY: "|in", DEFLECTION_EXIT: "|out", TORQUE_TOUCH: "|tt",
+                 FIXED_DURATION: "|d"}
         return " ".join(arc(k) if k == 0 else f"{marks[self.kinds[k - 1]]} {arc(k)}"
                         for k in range(self.n_arcs))
 
@@ -154,15 +157,18 @@ def _bound_of(params: Mapping[str, float]) -> str:
 
 
 def pack_constants(params: Mapping[str, float], structure: ConstrainedStructure,
-                   v_entry: float = V_ENTRY) -> npt.NDArray[np.float64]:
-    """Constants ``c`` of the kernels (layout in :mod:`.stiffness_constrained_kernels`)."""
+                   v_entry: float = V_ENTRY, durations: npt.ArrayLike | None = None
+                   ) -> npt.NDArray[np.float64]:
+    """Constants ``c`` of the kernels (layout in :mod:`.stiffness_constrained_kernels`);
+    ``durations`` (s, one per interior point, default 0) are used by kind 11."""
     half_period = np.pi * np.sqrt(params["M"] / params["KJ_max"])
     header = [params["M"], params["umax"], structure.n_arcs, params.get("phi_max", 0.0),
               params.get("tau_J_max", 0.0), half_period, v_entry, params["KJ_min"]]
     assert len(header) == HEADER
     K = np.where(np.asarray(structure.stiff) == 1, params["KJ_max"], params["KJ_min"])
+    durations = np.zeros(structure.n_arcs - 1) if durations is None else durations
     return np.concatenate([header, structure.signs, K, structure.modes,
-                           structure.kinds]).astype(np.float64)
+                           structure.kinds, durations]).astype(np.float64)
 
 
 # ----------------------------------------------------------------------------
@@ -236,8 +242,8 @@ def simulated_guess(structure: ConstrainedStructure, constants: npt.NDArray[np.f
 def constrained_problem(params: Mapping[str, float], structure: ConstrainedStructure,
                         times: npt.ArrayLike, nu_guess: npt.ArrayLike = (),
                         v_entry: float = V_ENTRY,
-                        states: Callable[[float], npt.NDArray[np.float64]] | None = None
-                        ) -> sh.MPBVP:
+                        states: Callable[[float], npt.NDArray[np.float64]] | None = None,
+                        durations: npt.ArrayLike | None = None) -> sh.MPBVP:
     """The MPBVP of case G for a fixed structure.
 
     Parameters
@@ -253,6 +259,8 @@ def constrained_problem(params: Mapping[str, float], structure: ConstrainedStruc
         Entry speed of the constant-bound representative (rad/s).
     states : callable, optional
         ``t -> [theta, q, qdot]`` for the guess (see :func:`simulated_guess`).
+    durations : array_like, shape (n_arcs - 1,), optional
+        Durations of the kind-11 interior points (s).
 
     Returns
     -------
@@ -263,7 +271,7 @@ def constrained_problem(params: Mapping[str, float], structure: ConstrainedStruc
     nu = np.asarray(nu_guess, dtype=float)
     if nu.size != structure.n_jumps:
         nu = np.zeros(structure.n_jumps)
-    constants = pack_constants(params, structure, v_entry)
+    constants = pack_constants(params, structure, v_entry, durations)
     return sh.MPBVP(
         rhs=constrained_rhs, boundary=stiffness_boundary, interior=constrained_interior,
         n_states=6, n_arcs=structure.n_arcs, n_boundary=6,
@@ -428,10 +436,11 @@ def torque_launch_value(params: Mapping[str, float]) -> float:
     of the torque-limited design (a torque arc at ``u1 = umax`` until ``K =
     KJ_max``, then ``KJ_max`` until ``phi = 0``).
 
-    Past the touch points solved by :func:`continue_torque` (``tau_J_max``
-    below about 9.045 N m or ``tf`` above about 1.076 s at the other
-    defaults) the switching-time direct optimum equals this value (measured
-    to 1e-5, docs/stiffness.md); that it bounds every admissible control, as
+    Past the touch family of :func:`continue_torque` (``tau_J_max`` below
+    9.0456 N m or ``tf`` above 1.0758 s at the other defaults) the adjoints
+    before the touch vanish and the optimum (:func:`prepend_rest`) has this
+    value; the switching-time direct optimum meets it to 2e-5 (its sampled
+    constraint).  That it bounds every admissible control, as
     :func:`constant_bound_optimum` does for the constant bound, is not proven.
     """
     return float(params["umax"] + params["tau_J_max"] * np.sqrt(
@@ -995,7 +1004,9 @@ def continue_torque(solution: ConstrainedSolution, target: Mapping[str, float],
     and repaired by :func:`solve_constrained` (torque arcs where a ``KJ_max``
     arc exceeds the limit, touch points where the stiffness would fall below
     ``KJ_min``).  A failed step is halved; the continuation stops below
-    ``min_step`` (a fraction of the path).
+    ``min_step`` (a fraction of the path).  If only ``tf`` grows and the last
+    extremal has a touch point, the adjoints before the touch have vanished
+    there (``H = 0``) and the rest of the way is :func:`prepend_rest`.
 
     Parameters
     ----------
@@ -1016,8 +1027,8 @@ def continue_torque(solution: ConstrainedSolution, target: Mapping[str, float],
     started = time.perf_counter()
     start = dict(solution.params)
     reached, step, current, steps = 0.0, first_step, solution, 0
-    path = ", ".join(f"{key} {start[key]:.6g} -> {value:.6g}" for key, value in target.items()
-                     if value != start[key])
+    changed = {key: value for key, value in target.items() if value != start[key]}
+    path = ", ".join(f"{key} {start[key]:.6g} -> {value:.6g}" for key, value in changed.items())
     while reached < 1.0:
         trial_at = min(1.0, reached + step)
         params = {**start, **{key: start[key] + trial_at * (value - start[key])
@@ -1031,6 +1042,16 @@ def continue_torque(solution: ConstrainedSolution, target: Mapping[str, float],
         if step < min_step:
             why = (f"continuation ({path}) stopped at {reached:.4g} of the path "
                    f"after {steps} steps")
+            if set(changed) == {"tf"} and TORQUE_TOUCH in current.structure.kinds:
+                rest = prepend_rest(current, target["tf"])
+                if rest.result.success:
+                    message = (f"{rest.result.message} {why}; then a rest arc prepended "
+                               f"(adjoints vanish before the touch).")
+                    return replace(rest, result=replace(rest.result, message=message),
+                                   direct=solution.direct,
+                                   wall_time=time.perf_counter() - started,
+                                   structure_changes=rest.structure_changes + [
+                                       why, "rest arc prepended"])
             return replace(trial, result=replace(trial.result,
                                                  message=f"{trial.result.message} ({why})"),
                            direct=solution.direct, wall_time=time.perf_counter() - started,
@@ -1043,6 +1064,57 @@ def continue_torque(solution: ConstrainedSolution, target: Mapping[str, float],
                    direct=solution.direct, switching_objective=value,
                    wall_time=time.perf_counter() - started,
                    structure_changes=current.structure_changes + [done])
+
+
+def prepend_rest(solution: ConstrainedSolution, tf: float) -> ConstrainedSolution:
+    """Torque-limited optimum at a longer ``tf`` once the adjoints before the
+    touch point vanish: the controls of ``solution`` (a checked extremal with
+    a touch point) delayed by a rest arc (``u1 = 0``, ``K = KJ_min``) of
+    length ``tf - solution.params["tf"]``.
+
+    The launch from the touch state is unchanged, so ``qdot(tf)`` stays
+    :func:`torque_launch_value` once ``H = 0``.  MPBVP: the end of the rest
+    arc is kind 7 (``lam1 = lam3 = 0``: the adjoints vanish before the
+    touch, and every control there maximises ``H``); the switches before the
+    touch keep their durations (kind 11, the torque junctions stay kind 4)
+    except the first, which is free (kind 6); the touch and the launch keep
+    their conditions.  Checked by
+    :func:`check_pontryagin_g` (zero switching functions before the touch
+    pass with zero margin), with the switching-time direct optimum of the
+    same controls as ``switching_objective``.
+
+    Returns
+    -------
+    ConstrainedSolution
+        Status STRUCTURE_VIOLATED if Newton does not converge or a check fails.
+    """
+    old, times = solution.structure, solution.result.times
+    touch = old.kinds.index(TORQUE_TOUCH) + 1
+    kinds = [LEAVE_REST] + [FIXED_DURATION if j < touch and kind != TORQUE_JUNCTION else kind
+                            for j, kind in enumerate(old.kinds, start=1)]
+    # One switch before the touch keeps its time free: with the touch time it
+    # meets the touch state (the rest end and nu follow from lam1 = lam3 = 0).
+    kinds[kinds.index(FIXED_DURATION)] = CONTINUITY
+    kinds = tuple(kinds)
+    structure = ConstrainedStructure((0,) + old.signs, (0,) + old.stiff, (FREE,) + old.modes,
+                                     kinds)
+    shift = tf - times[-1]
+    new_times = np.concatenate([[0.0], times + shift])
+    durations = np.concatenate([[0.0], np.diff(times)[:-1]])
+    params = {**solution.params, "tf": float(tf)}
+    result = sh.solve(constrained_problem(params, structure, new_times, solution.result.parameters,
+                                          durations=durations),
+                      shooting_method(params, new_times))
+    check = None
+    if result.success:
+        check = check_pontryagin_g(params, structure, result)
+        if not check.ok:
+            result = _violated(result, check.message)
+    value = switching_time_value(params, structure, result.times) if check and check.ok \
+        else float("nan")
+    return ConstrainedSolution("G", params, structure, result, check, solution.direct,
+                               structure_changes=[f"arc structure {structure.label()}"],
+                               switching_objective=value)
 
 
 def _continuation_step(current: ConstrainedSolution, params: Mapping[str, float]

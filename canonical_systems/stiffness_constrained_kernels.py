@@ -45,12 +45,16 @@ unless stated, and every kind writes the 6 continuity rows first:
   where the stiffness is at ``KJ_min``), ``s`` the sign of ``u1`` on both
   sides: ``s KJ_min phi - tau_J_max = 0`` and ``qdot = umax s`` (``phi' =
   0``), with the jump of kind 9 (8 rows); the multipliers ``nu`` of kinds 9
-  and 10 are numbered together in time order.
+  and 10 are numbered together in time order;
+* ``11``: fixed duration ``times[k] - times[k - 1] = d_k`` (7): the
+  representative after the adjoints vanish before a touch point copies the
+  controls of a solved extremal there.
 
 Constants ``c``::
 
     [M, umax, n_arcs, phi_max, tau_J_max, half_period, v_entry, KJ_min,
-     sign_0 .. sign_{N-1}, K_0 .. K_{N-1}, mode_0 .. mode_{N-1}, kind_1 .. kind_{N-1}]
+     sign_0 .. sign_{N-1}, K_0 .. K_{N-1}, mode_0 .. mode_{N-1}, kind_1 .. kind_{N-1},
+     d_1 .. d_{N-1}]
 
 ``K_k`` (N m/rad) is the stiffness of a free or constant-bound arc (unused on
 torque arcs).  The boundary residual is that of case F
@@ -74,11 +78,12 @@ LEAVE_REST = 7
 DEFLECTION_ENTRY = 8
 DEFLECTION_EXIT = 9
 TORQUE_TOUCH = 10
+FIXED_DURATION = 11
 
 #: Rows of each interior kind.
 KIND_SIZES = {SWITCH_U1: 7, SWITCH_U2: 7, TORQUE_JUNCTION: 7, RESONANT_SWITCH: 7,
               CONTINUITY: 6, LEAVE_REST: 8, DEFLECTION_ENTRY: 8, DEFLECTION_EXIT: 7,
-              TORQUE_TOUCH: 8}
+              TORQUE_TOUCH: 8, FIXED_DURATION: 7}
 
 #: Length of the header of ``c``.
 HEADER = 8
@@ -142,6 +147,8 @@ def constrained_interior(k, times, yl, yr, p, c, out):
         s = 1.0 if c[modes + k] > 0.0 else -1.0
         out[6] = s * phi - c[3]
         out[7] = yl[2] - c[6]
+    elif kind == 11.0:
+        out[6] = times[k] - times[k - 1] - c[kinds + n_arcs - 1 + k - 1]
     elif kind == 9.0 or kind == 10.0:
         if kind == 9.0:
             s = 1.0 if c[modes + k - 1] > 0.0 else -1.0

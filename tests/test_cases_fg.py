@@ -378,30 +378,35 @@ def test_g_torque_continuation_enters_a_touch_point(g_torque):
     assert sol.objective < g_torque.objective
 
 
-@pytest.mark.parametrize("target, stop", [({"tau_J_max": 8.0}, 9.0456),
-                                          ({"tf": 1.2}, 1.0758)])
-def test_g_torque_continuation_reports_where_the_adjoints_vanish(g_torque, target, stop):
-    """tau_J_max = 8 N m and tf = 1.2 s are not solved by the indirect method: past
-    tau_J_max = 9.0456 N m (tf = 1.0758 s) the adjoints before the touch point
-    shrink to zero and change sign (the optimum before the touch is not unique,
-    as in the constant-bound design), the touch structure fails the check and
-    the continuation reports a failure, never a success.  The switching-time
-    direct method, started from the stuck extremal, reaches the launch value
-    umax + tau_J_max sqrt((2/KJ_min - 1/KJ_max)/M) from the touch state at
-    tf = 1.2 s (7.164414; measured 7.164435 with 200 samples per arc)."""
-    from canonical_systems.stiffness_constrained import (continue_torque, switching_time_value,
-                                                         torque_launch_value)
+@pytest.mark.parametrize("path, launch", [([{"tf": 1.2}], 7.1644140030),
+                                          ([{"tau_J_max": 8.0, "tf": 0.9}, {"tf": 1.0}],
+                                           5.9315312024)])
+def test_g_torque_beyond_the_touch_family_rests_first(g_torque, path, launch):
+    """tau_J_max = 8 N m and tf = 1.2 s.  Past tau_J_max = 9.0456 N m (tf = 1.0758 s)
+    the adjoints before the touch point vanish: H = 0, the value is that of the
+    launch from the touch state, umax + tau_J_max sqrt((2/KJ_min - 1/KJ_max)/M),
+    and any control reaching that state in time is optimal.  The continuation
+    stops there (the touch extremal fails the check beyond) and a rest arc is
+    prepended (prepend_rest).  tau_J_max = 8 is reached by the detour of
+    solve_g: tau_J_max first at tf = 0.9 s (no touch), then tf.  Checks: every
+    Pontryagin condition (zero switching functions before the touch), the
+    launch value to 1e-10 (measured 1e-13), lam = 0 before the touch, and the
+    switching-time direct optimum of the same controls (100 samples per arc)
+    to 1e-3 (measured 1.3e-5 and 1.6e-5 above: sampling) and not above it by
+    more."""
+    from canonical_systems.stiffness_constrained import (LEAVE_REST, TORQUE_TOUCH,
+                                                         continue_torque, torque_launch_value)
 
-    failed = continue_torque(g_torque, target)
-    assert not failed.result.success and not failed.check.ok
-    assert "sigma1 disagrees" in failed.check.message
-    (key, value), = target.items()
-    assert failed.params[key] == pytest.approx(stop, abs=1e-3)
-    if key == "tf":
-        params = {**TAU, "tf": value}
-        old = failed.result.times
-        times = np.concatenate([[0.0], old[1:-1] + value - old[-1], [value]])
-        launch = torque_launch_value(params)
-        assert launch == pytest.approx(7.1644140030, rel=1e-10)
-        assert switching_time_value(params, failed.structure, times, 200) == pytest.approx(
-            launch, rel=1e-5)
+    sol = g_torque
+    for target in path:
+        sol = continue_torque(sol, target)
+    assert sol.result.success, sol.result.message
+    assert sol.check.ok and sol.check.max_violation < 1e-9
+    assert sol.structure.kinds[0] == LEAVE_REST and sol.structure.signs[0] == 0
+    assert torque_launch_value(sol.params) == pytest.approx(launch, rel=1e-10)
+    assert sol.objective == pytest.approx(launch, rel=1e-10)
+    assert sol.switching_objective == pytest.approx(sol.objective, rel=1e-3)
+    assert sol.objective >= sol.switching_objective * (1 - 1e-3)
+    touch = sol.result.times[sol.structure.kinds.index(TORQUE_TOUCH) + 1]
+    y = sol.result.sol(np.linspace(0.0, touch - 1e-9, 400))
+    assert np.max(np.abs(y[3:])) < 1e-8
