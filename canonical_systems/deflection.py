@@ -309,17 +309,17 @@ def solve_deflection_case(params: Mapping[str, Any], unconstrained,
         where = _violation(model, failed, value, contacts)
         zeros = missing_switches(model, structure, failed)
         run_ = None if where is None else contact_run(structure, failed.times, where[0])
-        guess_y = _dense_guess(failed)
+        guess_y = None                  # read off the failed solve unless set below
         if run_ is not None:
             # The bound is reached twice between the same two switches: the
             # touch point is spreading into a boundary arc.
-            first, last = run_
+            first_arc, last_arc = run_
             structure, guess_times, mu = insert_boundary_arc(
-                structure, failed.times, failed.parameters, first, last, where[2])
+                structure, failed.times, failed.parameters, first_arc, last_arc, where[2])
             guess_y = consistent_guess(model, umax, structure, guess_times, mu,
                                        DEFLECTION_GRADIENT)
-            changes.append(f"boundary arc inserted on [{guess_times[first]:.6g}, "
-                           f"{guess_times[first + 1]:.6g}] s (the deflection reaches the bound "
+            changes.append(f"boundary arc inserted on [{guess_times[first_arc]:.6g}, "
+                           f"{guess_times[first_arc + 1]:.6g}] s (the deflection reaches the bound "
                            f"again at t = {where[0]:.6g} s, next to a contact point) at "
                            f"phi_max = {value:.6g} rad")
         elif where is not None:
@@ -344,6 +344,8 @@ def solve_deflection_case(params: Mapping[str, Any], unconstrained,
         phi = value
         initial, step = None, FIRST_STEP * phi
         method = shooting_method(model, guess_times)
+        if guess_y is None:
+            guess_y = _node_guess(failed, guess_times, method)
     return (_structure_change(last, last_phi, phi_max,
                               f"more than {MAX_REPAIRS} structure repairs"),
             last_structure, None, steps, tuple(changes))
@@ -391,12 +393,6 @@ def _node_guess(result: sh.SolveResult, times: npt.NDArray[np.float64],
     t = np.concatenate([times[k] + (times[k + 1] - times[k]) * np.arange(m) / m
                         for k, m in enumerate(counts)])
     return np.ascontiguousarray(result.sol(t).T)
-
-
-def _dense_guess(result: sh.SolveResult) -> sh.problem.StateGuess:
-    """Guess ``y(t, arc)`` read off a solution's dense output."""
-    sol = result.sol
-    return lambda t, arc: sol(t)
 
 
 def _structure_change(result: sh.SolveResult, reached: float, target: float,
