@@ -98,30 +98,38 @@ class AffineArcPropagator:
         Autonomy is checked once (:meth:`check_affine`), so later calls reuse
         the matrices of the same arc, parameters and constants.
         """
-        if p.size and arc not in self._parameter_free:
-            free = self._is_parameter_free(arc, t, p)
-            if free is None:
-                return None
-            self._parameter_free[arc] = free
-        key = (arc, b"" if self._parameter_free.get(arc, True) else p.tobytes(),
-               self.constants.tobytes())
+        # Unclassified arcs look up the parameter-free key: only classified
+        # arcs have entries, so this cannot hit a wrong one.
+        key = self._key(arc, p)
         if key in self._cache:
             return self._cache[key]
         matrices = self._probe(arc, t, p)
-        if matrices is not None:
-            self._cache[key] = matrices
+        if matrices is None:
+            return None
+        if p.size and arc not in self._parameter_free:
+            free = self._is_parameter_free(arc, t, p, matrices)
+            if free is None:
+                return None
+            self._parameter_free[arc] = free
+            key = self._key(arc, p)
+        self._cache[key] = matrices
         return matrices
 
-    def _is_parameter_free(self, arc: int, t: float, p: npt.NDArray[np.float64]) -> bool | None:
-        """Whether ``(A, c)`` of ``arc`` are bitwise the same at ``p`` and at two
-        distant parameter vectors (all entries moved by about their size, in
-        opposite directions); None on a user error."""
-        probes = [self._probe(arc, t, q) for q in (p, p + 0.5 * (1.0 + np.abs(p)),
+    def _key(self, arc: int, p: npt.NDArray[np.float64]) -> tuple[int, bytes, bytes]:
+        free = self._parameter_free.get(arc, True)
+        return arc, b"" if free else p.tobytes(), self.constants.tobytes()
+
+    def _is_parameter_free(self, arc: int, t: float, p: npt.NDArray[np.float64],
+                           matrices: tuple) -> bool | None:
+        """Whether ``(A, c)`` of ``arc`` (``matrices``, probed at ``p``) are
+        bitwise the same at two distant parameter vectors (all entries moved by
+        about their size, in opposite directions); None on a user error."""
+        A, c, _ = matrices
+        probes = [self._probe(arc, t, q) for q in (p + 0.5 * (1.0 + np.abs(p)),
                                                    p - 0.7 * (1.0 + np.abs(p)))]
         if any(probe is None for probe in probes):
             return None
-        (A, c, _), rest = probes[0], probes[1:]
-        return all(np.array_equal(A, B) and np.array_equal(c, d) for B, d, _ in rest)
+        return all(np.array_equal(A, B) and np.array_equal(c, d) for B, d, _ in probes)
 
     def _probe(self, arc: int, t: float, p: npt.NDArray[np.float64]):
         """``(A, c, scale)``: the affine map and the balancing of ``[[A, c], [0, 0]]``."""

@@ -22,6 +22,7 @@ from .._jit import njit, types
 from ..signatures import BOUNDARY_TYPE, INTERIOR_TYPE, RHS_TYPE
 from .codes import NONFINITE, NONPOSITIVE_ARC, OK, USER_ERROR
 from .integrate import dense_coefficients, integrate_on_grid, rk_step, select_grid
+from .linalg import matmul
 
 _SQRT_EPS = 1.4901161193847656e-08
 
@@ -233,21 +234,6 @@ def _local_jacobian(bc, interior, k, times, args, p, consts, out, J):
 
 
 @njit(cache=True)
-def chain_rule(J, first, S):
-    """``J[:, first:first + n] @ S`` for ``S`` (n, m): the point residual's
-    dependence on a propagated argument, chained with its sensitivities.
-    A loop (not ``@`` on a slice copy) keeps the compile time down."""
-    out = np.zeros((J.shape[0], S.shape[1]))
-    for i in range(J.shape[0]):
-        for k in range(S.shape[0]):
-            x = J[i, first + k]
-            if x != 0.0:
-                for j in range(S.shape[1]):
-                    out[i, j] += x * S[k, j]
-    return out
-
-
-@njit(cache=True)
 def _assemble_rows(bc, interior, z, n, n_p, p_col, seg_arc, time_col, times, point_row,
                    point_size, consts, y_end, S, F, with_jac, rows, cols, vals):
     """Residual rows (and COO Jacobian) from propagated segment end values.
@@ -318,7 +304,8 @@ def _assemble_rows(bc, interior, z, n, n_p, p_col, seg_arc, time_col, times, poi
             local_columns[n_arcs + 1 + 2 * n + j] = p_col + j
         nnz = scatter(J, row0, local_columns, rows, cols, vals, nnz)
         # Dependence through the propagated argument: chain with S.
-        chained = chain_rule(J, n_arcs + 1 + prop_slot * n, S[prop_seg])
+        first = n_arcs + 1 + prop_slot * n
+        chained = matmul(J[:, first:first + n], S[prop_seg])
         segment_columns(prop_seg, n, n_p, p_col, seg_arc, time_col, columns)
         nnz = scatter(chained, row0, columns, rows, cols, vals, nnz)
     return OK, nnz
