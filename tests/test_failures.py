@@ -242,29 +242,22 @@ def test_invalid_guess(y, why):
 
 @sh.rhs_kernel
 def failing_rhs(arc, t, y, p, c, out):
-    out[0] = y[1]
-    out[1] = -y[3]
-    out[2] = 0.0
-    out[3] = -y[2]
+    """The min-energy dynamics, reporting an error code."""
+    rp.min_energy_rhs(arc, t, y, p, c, out)
     return 1
 
 
 @sh.boundary_kernel
 def failing_boundary(times, ya, yb, p, c, out):
-    out[0] = ya[0] + 1.0
-    out[1] = ya[1]
-    out[2] = yb[0]
-    out[3] = yb[1]
+    """The min-energy boundary conditions, reporting an error code."""
+    rp.min_energy_boundary(times, ya, yb, p, c, out)
     return 3
 
 
 @sh.rhs_kernel
 def fenced_rhs(arc, t, y, p, c, out):
     """Min-energy dynamics that refuse |l1| > 100 (e.g. outside a table)."""
-    out[0] = y[1]
-    out[1] = -y[3]
-    out[2] = 0.0
-    out[3] = -y[2]
+    rp.min_energy_rhs(arc, t, y, p, c, out)
     return 1 if abs(y[2]) > 100.0 else 0
 
 
