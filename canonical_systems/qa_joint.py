@@ -43,8 +43,9 @@ from scipy.integrate import solve_ivp
 import shooting as sh
 
 from .parameters import validate_parameters
-from .qa_joint_kernels import (BOUNDARY_CONTROL, CONTACT_LOWER, CONTACT_UPPER, N_HEAD,
-                               SATURATION, SWITCH, qa_boundary, qa_interior, qa_rhs, simulate)
+from .qa_joint_kernels import (BOUNDARY_CONTROL, CONTACT_LOWER, CONTACT_UPPER, CONTINUOUS,
+                               N_HEAD, SATURATION, STATIONARY, SWITCH, qa_boundary, qa_interior,
+                               qa_rhs, simulate)
 
 DEG = np.pi / 180.0
 #: Commanded motor speeds of the sweeps (Figs. 7, 8) [rad/s]: 65..200 deg/s.
@@ -195,12 +196,15 @@ class QAStructure:
     ----------
     signs : tuple of int, length N
         Command sign per arc; ``BOUNDARY_CONTROL`` (0) for a boundary-control
-        arc of the torque limit (``u = u_b(x)``, ``tau_md = sats[k] tau_max``).
+        arc of the torque limit (``u = u_b(x)``, ``tau_md = sats[k] tau_max``);
+        ``STATIONARY`` (2) for a stationary arc of the regularised problem
+        (``dH_eps/du = 0``, method (b-eps)).
     sats : tuple of int, length N
         0 unsaturated PD torque, +-1 torque held at +-tau_max.
     kinds : tuple of int, length N - 1
         Interior points: ``SWITCH`` (0, also the junctions of a
-        boundary-control arc), ``SATURATION`` (2), contact +-1.
+        boundary-control arc), ``SATURATION`` (2), contact +-1,
+        ``CONTINUOUS`` (3, a junction at which the command is continuous).
     """
 
     signs: tuple[int, ...]
@@ -215,7 +219,8 @@ class QAStructure:
             if sign == BOUNDARY_CONTROL and sat not in (1, -1):
                 raise ValueError(f"arc {k}: a boundary-control arc needs sats = +-1")
         for k, kind in enumerate(self.kinds):
-            if kind == SWITCH and self.signs[k] == self.signs[k + 1]:
+            if kind == SWITCH and self.signs[k] == self.signs[k + 1] and (
+                    self.signs[k] != STATIONARY or self.sats[k] == self.sats[k + 1]):
                 raise ValueError(f"interior point {k + 1} is a switch without a change of "
                                  f"the command")
             if kind == SATURATION and (self.signs[k] != self.signs[k + 1]
@@ -240,29 +245,35 @@ class QAStructure:
         return tuple(12 if kind in (CONTACT_UPPER, CONTACT_LOWER) else 11 for kind in self.kinds)
 
 
-def pack_constants(params: Mapping[str, Any], structure: QAStructure) -> npt.NDArray[np.float64]:
-    """Constants ``c`` of the canonical kernels (layout in :mod:`.qa_joint_kernels`)."""
+def pack_constants(params: Mapping[str, Any], structure: QAStructure,
+                   eps: float = 0.0) -> npt.NDArray[np.float64]:
+    """Constants ``c`` of the canonical kernels (layout in :mod:`.qa_joint_kernels`).
+
+    ``eps`` [rad/s] is the weight of the regularisation of method (b-eps)
+    (0: method (b)).
+    """
     head = [params["M"], params["B"], params["KP"], params["KD"], params["umax"],
-            params["tau_max"], params["sigma"], structure.n_arcs]
+            params["tau_max"], params["sigma"], structure.n_arcs, eps]
     assert len(head) == N_HEAD
     return np.concatenate([head, structure.signs, structure.sats,
                            structure.kinds]).astype(np.float64)
 
 
 def canonical_rhs_numpy(y: npt.NDArray[np.float64], sign: int, sat: int,
-                        params: Mapping[str, Any], sigma: float | None = None
-                        ) -> npt.NDArray[np.float64]:
+                        params: Mapping[str, Any], sigma: float | None = None,
+                        eps: float = 0.0) -> npt.NDArray[np.float64]:
     """The canonical right-hand side in numpy (guesses and tests), shape (10,)."""
     out = np.empty(10)
     c = pack_constants({**params, "sigma": params["sigma"] if sigma is None else sigma},
-                       QAStructure((sign,), (sat,), ()))
+                       QAStructure((sign,), (sat,), ()), eps)
     qa_rhs(0, 0.0, np.ascontiguousarray(y, dtype=np.float64), np.zeros(0), c, out)
     return out
 
 
 def hamiltonian_numpy(y: npt.NDArray[np.float64], u: float, params: Mapping[str, Any],
-                      sigma: float | None = None, terms: bool = False):
-    """``H = lam^T f(x, u)`` of eq. (39) with the saturation (38), any command ``u``.
+                      sigma: float | None = None, terms: bool = False, eps: float = 0.0):
+    """``H_eps = lam^T f(x, u) - (eps/2)(u/umax)^2``, eq. (39) with the saturation (38)
+    (``eps = 0``: ``H``), any command ``u``.
 
     With ``terms`` the five products ``lam_i f_i`` are returned instead, shape (5,).
     """
@@ -272,17 +283,22 @@ def hamiltonian_numpy(y: npt.NDArray[np.float64], u: float, params: Mapping[str,
     tau_j = float(joint_torque(x[1] - x[3], sig))
     tau = np.clip(KD * (u - x[2]) + KP * (x[0] - x[1]), -params["tau_max"], params["tau_max"])
     f = np.array([u, x[2], (tau - tau_j) / B, x[4], tau_j / M])
-    return lam * f if terms else float(lam @ f)
+    return lam * f if terms else float(lam @ f) - 0.5 * eps * (u / params["umax"]) ** 2
 
 
 def arc_command(y: npt.NDArray[np.float64], sign: int, sat: int,
-                params: Mapping[str, Any]) -> npt.NDArray[np.float64]:
+                params: Mapping[str, Any], eps: float = 0.0) -> npt.NDArray[np.float64]:
     """The command ``u`` [rad/s] of an arc along states ``y``, shape (10, m) -> (m,).
 
     ``sign umax`` on a bang arc, ``u_b(x) = thetadot + (sat tau_max - KP (theta_d -
-    theta)) / KD`` on a boundary-control arc (``sign = 0``).
+    theta)) / KD`` on a boundary-control arc (``sign = 0``), the stationary
+    point of ``H_eps`` on a stationary arc (``sign = STATIONARY``):
+    ``lam1 umax^2/eps`` (saturated), ``(lam1 + (KD/B) lam3) umax^2/eps``.
     """
     y = np.asarray(y, dtype=float)
+    if sign == STATIONARY:
+        slope = y[5] if sat else y[5] + params["KD"] / params["B"] * y[7]
+        return slope * params["umax"] ** 2 / eps
     if sign != BOUNDARY_CONTROL:
         return np.full(y.shape[1:], sign * params["umax"])
     return y[2] + (sat * params["tau_max"] - params["KP"] * (y[0] - y[1])) / params["KD"]
@@ -417,8 +433,8 @@ def shooting_method(params: Mapping[str, Any], times: npt.ArrayLike, rtol: float
 
 def canonical_problem(params: Mapping[str, Any], structure: QAStructure,
                       times: npt.ArrayLike, sim: Simulation | None, mu_guess: npt.ArrayLike = (),
-                      previous: sh.SolveResult | None = None) -> sh.MPBVP:
-    """The MPBVP of case H for a fixed arc structure.
+                      previous: sh.SolveResult | None = None, eps: float = 0.0) -> sh.MPBVP:
+    """The MPBVP of case H for a fixed arc structure (regularised by ``eps`` [rad/s]).
 
     Guessed from a simulation ``sim`` (adjoints by :func:`adjoint_guess`) or,
     when a structure is repaired, from the dense solution of the ``previous``
@@ -442,7 +458,7 @@ def canonical_problem(params: Mapping[str, Any], structure: QAStructure,
                     n_arcs=structure.n_arcs, n_boundary=10,
                     interior_sizes=structure.interior_sizes(), t0=0.0,
                     tf=float(params["tf"]), n_parameters=structure.n_contacts,
-                    constants=pack_constants(params, structure),
+                    constants=pack_constants(params, structure, eps),
                     guess=sh.Guess(times=times, y=guess, parameters=mu),
                     state_names=STATE_NAMES + ADJOINT_NAMES)
 
@@ -488,20 +504,34 @@ class MaximumPrincipleCheck:
     gaps: list[tuple[float, float, int, int, int]] = field(default_factory=list)
 
 
-def _candidate_controls(y: npt.NDArray[np.float64], params: Mapping[str, Any]
-                        ) -> list[tuple[float, int]]:
-    """Admissible maximiser candidates of ``H(u)`` at ``y``: ``(u, level)`` pairs.
+def _candidate_controls(y: npt.NDArray[np.float64], params: Mapping[str, Any],
+                        eps: float = 0.0) -> list[tuple[float, int, int]]:
+    """Admissible maximiser candidates of ``H_eps(u)`` at ``y``: ``(u, sign, sat)``.
 
     ``H(u)`` is piecewise linear with kinks where ``tau_md = level tau_max``;
-    its maximum over ``[-umax, umax]`` is at ``+-umax`` (level 0) or a kink.
+    ``H_eps = H - (eps/2)(u/umax)^2`` is concave on each piece, so its maximum
+    over ``[-umax, umax]`` is at ``+-umax``, at a kink, or (``eps > 0``) at
+    the stationary point of a piece inside that piece.  ``(sign, sat)`` is
+    the candidate as an arc of :class:`QAStructure`: ``+-1`` and the torque
+    mode there, ``BOUNDARY_CONTROL`` and the level of a kink, ``STATIONARY``
+    and the piece.
     """
-    umax, KP, KD, tau_max = params["umax"], params["KP"], params["KD"], params["tau_max"]
+    umax, KP, KD, B, tau_max = (params[k] for k in ("umax", "KP", "KD", "B", "tau_max"))
     base = -KD * y[2] + KP * (y[0] - y[1])
-    cands = [(-umax, 0), (umax, 0)]
-    for level in (-1, 1):
-        u = (level * tau_max - base) / KD
+    cands = []
+    for u in (-umax, umax):
+        demand = (KD * u + base) / tau_max
+        cands.append((u, int(np.sign(u)), int(np.sign(demand)) if abs(demand) >= 1 else 0))
+    low, high = ((level * tau_max - base) / KD for level in (-1, 1))
+    for level, u in ((-1, low), (1, high)):
         if -umax < u < umax:
-            cands.append((u, level))
+            cands.append((u, BOUNDARY_CONTROL, level))
+    if eps > 0.0:
+        for sat, slope, lo, hi in ((-1, y[5], -np.inf, low), (0, y[5] + KD / B * y[7], low, high),
+                                   (1, y[5], high, np.inf)):
+            u = slope * umax ** 2 / eps
+            if max(lo, -umax) < u < min(hi, umax):
+                cands.append((u, STATIONARY, sat))
     return cands
 
 
@@ -513,17 +543,21 @@ def _runs(flags: npt.NDArray[np.bool_]) -> list[tuple[int, int]]:
 
 def check_maximum_principle(params: Mapping[str, Any], structure: QAStructure,
                             result: sh.SolveResult, n_points: int = 3001,
-                            h_tol: float = H_GAP_TOL, constraint_tol: float = 1e-8
-                            ) -> MaximumPrincipleCheck:
+                            h_tol: float = H_GAP_TOL, constraint_tol: float = 1e-8,
+                            eps: float = 0.0) -> MaximumPrincipleCheck:
     """Sample the extremal strictly inside every arc and test Pontryagin's conditions.
 
-    The command of each arc must maximise ``H`` over ``[-umax, umax]``; since
-    ``H(u)`` is piecewise linear with kinks where ``|tau_md| = tau_max``, the
-    maximum is at ``+-umax`` or a kink, so those candidates suffice.  On top:
-    every arc stays in its torque mode (a boundary-control arc keeps
-    ``|u_b| <= umax``), the multipliers ``eta`` of the boundary-control arcs
-    and ``mu`` of the contacts are non-negative, ``H`` is constant and the
-    deflection bound holds.
+    The command of each arc must maximise ``H_eps`` (``H`` for ``eps = 0``)
+    over ``[-umax, umax]``; since ``H(u)`` is piecewise linear with kinks
+    where ``|tau_md| = tau_max``, the maximum is at ``+-umax``, a kink or
+    (``eps > 0``) a stationary point of a piece (:func:`_candidate_controls`),
+    so those candidates suffice.  On top: every arc stays in its torque mode
+    (a boundary-control or stationary arc keeps ``|u| <= umax``), the
+    multipliers ``eta`` of the boundary-control arcs (from ``dL/du = 0``
+    with the penalty) and ``mu`` of the contacts are non-negative, ``H_eps``
+    is constant and the deflection bound holds.  With ``eps > 0`` samples
+    out of the arc's mode also count as gaps (so that
+    :func:`repair_structure` replaces them by the best admissible candidate).
     """
     umax, KP, KD, B, tau_max = (params[k] for k in ("umax", "KP", "KD", "B", "tau_max"))
     times = result.times
@@ -536,40 +570,44 @@ def check_maximum_principle(params: Mapping[str, Any], structure: QAStructure,
         samples.append((t, result.sol(t)))
     scale = 1e-300
     for k, (t, y) in enumerate(samples):
-        u_arc = arc_command(y, structure.signs[k], structure.sats[k], params)
+        u_arc = arc_command(y, structure.signs[k], structure.sats[k], params, eps)
         for j in range(t.size):
             terms = hamiltonian_numpy(y[:, j], u_arc[j], params, terms=True)
             scale = max(scale, float(np.sum(np.abs(terms))))
     hs, mode_errors, etas, gaps, worst = [], [0.0], [], [], -np.inf
     for k, (t, y) in enumerate(samples):
         sign, sat = structure.signs[k], structure.sats[k]
-        u_arc = arc_command(y, sign, sat, params)
+        u_arc = arc_command(y, sign, sat, params, eps)
         tau_md = (KD * (u_arc - y[2]) + KP * (y[0] - y[1])) / tau_max
         if sign == BOUNDARY_CONTROL:
-            mode_errors.append(float(np.max(np.abs(u_arc))) / umax - 1.0)
-            sigma_unsat = y[5] + KD / B * y[7]
-            etas.append(float(np.min(np.minimum(sat * sigma_unsat, -sat * y[5]))) * umax / scale)
+            excess = np.abs(u_arc) / umax - 1.0
+            # dL/du = 0 with the penalty's slope -eps u / umax^2 (docs/qa_joint.md, 3.4)
+            slope = y[5] - eps * u_arc / umax ** 2
+            sigma_unsat = slope + KD / B * y[7]
+            etas.append(float(np.min(np.minimum(sat * sigma_unsat, -sat * slope))) * umax / scale)
         elif sat == 0:
-            mode_errors.append(float(np.max(np.abs(tau_md))) - 1.0)
+            excess = np.abs(tau_md) - 1.0
         else:
-            mode_errors.append(1.0 - float(np.min(sat * tau_md)))
+            excess = 1.0 - sat * tau_md
+        if sign == STATIONARY:
+            excess = np.maximum(excess, np.abs(u_arc) / umax - 1.0)
+        mode_errors.append(float(np.max(excess)))
         gap = np.empty(t.size)
         best = []
         for j in range(t.size):
-            h_arc = hamiltonian_numpy(y[:, j], u_arc[j], params)
-            h_best, u_best, level = max((hamiltonian_numpy(y[:, j], u, params), u, lev)
-                                        for u, lev in _candidate_controls(y[:, j], params))
+            h_arc = hamiltonian_numpy(y[:, j], u_arc[j], params, eps=eps)
+            h_best, _, *command = max((hamiltonian_numpy(y[:, j], u, params, eps=eps), u, sg, st)
+                                      for u, sg, st in _candidate_controls(y[:, j], params, eps))
             gap[j] = (h_best - h_arc) / scale
             hs.append(h_arc)
-            if level:
-                best.append((BOUNDARY_CONTROL, level))
-            else:
-                demand = (KD * (u_best - y[2, j]) + KP * (y[0, j] - y[1, j])) / tau_max
-                best.append((int(np.sign(u_best)), int(np.sign(demand)) if abs(demand) >= 1 else 0))
+            best.append(tuple(command))
         worst = max(worst, float(np.max(gap)))
         a, b = times[k], times[k + 1]
-        for i, j in _runs(gap > h_tol):
-            command = best[i + int(np.argmax(gap[i:j]))]
+        failing, score = gap > h_tol, gap
+        if eps > 0.0:
+            failing, score = failing | (excess > MODE_TOL), np.maximum(gap, excess)
+        for i, j in _runs(failing):
+            command = best[i + int(np.argmax(score[i:j]))]
             # the gap ends halfway to the next sample that passes (or at the arc's end)
             start = a if i == 0 else 0.5 * (t[i - 1] + t[i])
             end = b if j == t.size else 0.5 * (t[j - 1] + t[j])

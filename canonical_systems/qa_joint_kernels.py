@@ -22,7 +22,7 @@ Two groups of kernels, and two helpers they share:
 Constants ``c`` of the canonical kernels (built by
 :func:`canonical_systems.qa_joint.pack_constants`)::
 
-    [M, B, KP, KD, umax, tau_max, sigma, n_arcs,
+    [M, B, KP, KD, umax, tau_max, sigma, n_arcs, eps,
      sign_0 .. sign_{N-1}, sat_0 .. sat_{N-1}, kind_1 .. kind_{N-1}]
 
 ``sign_k`` is the command ``u = sign_k umax`` of arc ``k``; ``sat_k`` is 0
@@ -31,11 +31,23 @@ Constants ``c`` of the canonical kernels (built by
 command sits at the kink of ``H(u)``,
 ``u = u_b(x) = thetadot + (sat_k tau_max - KP (theta_d - theta)) / KD``, so
 that ``tau_md = sat_k tau_max`` exactly (docs/qa_joint.md, section 3).
+``eps >= 0`` [rad/s] weighs the regularisation of method (b-eps)
+(docs/qa_joint.md, 3.4): the objective is ``qdot(tf) - (eps/2) int (u/umax)^2 dt``,
+``H_eps = lam^T f - (eps/2)(u/umax)^2``; ``eps = 0`` is method (b).
+``sign_k = 2`` (``STATIONARY``, only for ``eps > 0``) marks a stationary
+arc, ``dH_eps/du = 0`` on the arc's piece of ``H``: ``u = lam1 umax^2/eps``
+(``sat_k = +-1``) or ``(lam1 + (KD/B) lam3) umax^2/eps`` (``sat_k = 0``).
 ``kind_k`` of interior point ``k``: 0 a control switch or a junction of a
 boundary-control arc (``lam`` and ``H`` continuous), 2 a saturation junction
 (``tau_md = +-tau_max``, same command on both sides), ``+-1`` a contact
 point of ``+-phi <= sigma`` (order 2: ``S = S' = 0`` and
-``lam(t+) = lam(t-) + mu s (e2 - e4)``, ``mu >= 0`` an unknown parameter).
+``lam(t+) = lam(t-) + mu s (e2 - e4)``, ``mu >= 0`` an unknown parameter),
+3 a junction with a continuous command (``lam`` continuous and the two
+arcs' commands equal, e.g. ``sigma_u umax^2/eps = umax``; ``H`` is then
+continuous by itself), 4 a tie of two stationary arcs on adjacent pieces of
+``H`` (``lam`` continuous and the kink between the pieces halfway between
+the two stationary commands: ``H_eps`` continuity divided by the jump of
+``u``, which stays regular as the jump vanishes).
 
 The adjoints are ``lam' = -dH/dx`` of ``H = lam^T f`` (eq. 39, corrected in
 docs/errata.md, entries 15-17)::
@@ -55,6 +67,11 @@ On a boundary-control arc the mixed constraint ``tau_md(x, u) = s tau_max``
     lam2' = -lam1 KP/KD - lam* tau_J'
     lam3' = -lam2 - lam1
     lam4' =  lam* tau_J',   lam5' = -lam4          (lam* = lam5/M - lam3/B)
+
+With ``eps > 0`` bang and stationary arcs keep these adjoints (``u`` fixed,
+or ``dH_eps/du = 0``: envelope theorem); on a boundary-control arc the penalty
+``-(eps/2)(u_b/umax)^2`` adds ``(eps/umax^2) u_b du_b/dx`` to ``lam'``, i.e.
+``lam1`` is replaced by ``lam1 - eps u_b/umax^2`` in the three lines above.
 """
 
 from __future__ import annotations
@@ -67,11 +84,13 @@ from shooting import boundary_kernel, interior_kernel, rhs_kernel
 from shooting._jit import njit
 
 #: Number of leading scalar constants before the per-arc tables.
-N_HEAD = 8
+N_HEAD = 9
 #: Interior-point kinds.
-SWITCH, SATURATION, CONTACT_UPPER, CONTACT_LOWER = 0, 2, 1, -1
+SWITCH, SATURATION, CONTACT_UPPER, CONTACT_LOWER, CONTINUOUS, MIDPOINT = 0, 2, 1, -1, 3, 4
 #: ``sign_k`` of a boundary-control arc of the torque limit (``u = u_b(x)``).
 BOUNDARY_CONTROL = 0
+#: ``sign_k`` of a stationary arc of the regularised problem (``dH_eps/du = 0``).
+STATIONARY = 2
 
 
 @njit(cache=True)
@@ -194,6 +213,21 @@ def simulate(times, signs, levels, c, steps, adjust, traj):
     return info
 
 
+@njit(cache=True)
+def arc_control(y, sign, sat, c):
+    """The command ``u`` [rad/s] of an arc at ``y`` (10,): ``sign umax``, ``u_b(x)``
+    (``sign = BOUNDARY_CONTROL``) or the stationary point of ``H_eps`` on the
+    arc's piece (``sign = STATIONARY``: ``lam1 umax^2/eps`` saturated,
+    ``(lam1 + (KD/B) lam3) umax^2/eps`` unsaturated)."""
+    B, KP, KD, umax, tau_max, eps = c[1], c[2], c[3], c[4], c[5], c[8]
+    if sign == 0.0:
+        return boundary_command(y, sat, KP, KD, tau_max)
+    if sign == 2.0:
+        slope = y[5] if sat != 0.0 else y[5] + KD / B * y[7]
+        return slope * umax * umax / eps
+    return sign * umax
+
+
 @rhs_kernel
 def qa_rhs(arc, t, y, p, c, out):
     M, B, KP, KD, umax, tau_max, sig = c[0], c[1], c[2], c[3], c[4], c[5], c[6]
@@ -206,14 +240,15 @@ def qa_rhs(arc, t, y, p, c, out):
     tau_j = 40.0 * (e1 - e2)
     dtau = 600.0 * (e1 + e2)
     lam_star = y[9] / M - y[7] / B
+    u = arc_control(y, sign, sat, c)
     if sign == 0.0:
-        u = boundary_command(y, sat, KP, KD, tau_max)
+        # -d/dx of the penalty -(eps/2)(u_b/umax)^2: (eps/umax^2) u_b du_b/dx
+        w = c[8] * u / (umax * umax)
         tau = sat * tau_max
-        out[5] = y[5] * KP / KD
-        out[6] = -y[5] * KP / KD - lam_star * dtau
-        out[7] = -y[6] - y[5]
+        out[5] = (y[5] - w) * KP / KD
+        out[6] = -(y[5] - w) * KP / KD - lam_star * dtau
+        out[7] = -y[6] - (y[5] - w)
     else:
-        u = sign * umax
         if sat == 0.0:
             tau = KD * (u - y[2]) + KP * (y[0] - y[1])
             kp, kd = KP, KD
@@ -244,11 +279,9 @@ def qa_boundary(times, ya, yb, p, c, out):
 
 @njit(cache=True)
 def hamiltonian(y, sign, sat, c):
-    """``H = lam^T f`` on an arc with command ``sign umax`` (``u_b(x)`` for ``sign = 0``) and saturation ``sat``."""
+    """``H_eps = lam^T f - (eps/2)(u/umax)^2`` on an arc (command by :func:`arc_control`) with saturation ``sat``."""
     M, B, KP, KD, umax, tau_max, sig = c[0], c[1], c[2], c[3], c[4], c[5], c[6]
-    u = sign * umax
-    if sign == 0.0:
-        u = boundary_command(y, sat, KP, KD, tau_max)
+    u = arc_control(y, sign, sat, c)
     phi = y[1] - y[3]
     tau_j = 40.0 * (math.exp(15.0 * (phi - sig)) - math.exp(15.0 * (-phi - sig)))
     if sat == 0.0:
@@ -256,7 +289,7 @@ def hamiltonian(y, sign, sat, c):
     else:
         tau = sat * tau_max
     return (y[5] * u + y[6] * y[2] + y[7] * (tau - tau_j) / B + y[8] * y[4]
-            + y[9] * tau_j / M)
+            + y[9] * tau_j / M) - 0.5 * c[8] * (u / umax) ** 2
 
 
 @interior_kernel
@@ -266,16 +299,24 @@ def qa_interior(k, times, yl, yr, p, c, out):
     sats = N_HEAD + n_arcs
     kinds = N_HEAD + 2 * n_arcs
     kind = c[kinds + k - 1]
-    if kind == 0.0 or kind == 2.0:
+    if kind == 0.0 or kind >= 2.0:
         for i in range(10):
             out[i] = yr[i] - yl[i]
         if kind == 0.0:
             out[10] = (hamiltonian(yl, c[signs + k - 1], c[sats + k - 1], c)
                        - hamiltonian(yr, c[signs + k], c[sats + k], c))
+        elif kind == 2.0:
+            sat = c[sats + k - 1] if c[sats + k - 1] != 0.0 else c[sats + k]
+            u = arc_control(yl, c[signs + k], c[sats + k], c)
+            out[10] = (c[3] * (u - yl[2]) + c[2] * (yl[0] - yl[1]) - sat * c[5]) / c[5]
+        elif kind == 3.0:
+            out[10] = (arc_control(yl, c[signs + k - 1], c[sats + k - 1], c)
+                       - arc_control(yr, c[signs + k], c[sats + k], c)) / c[4]
         else:
             sat = c[sats + k - 1] if c[sats + k - 1] != 0.0 else c[sats + k]
-            u = c[signs + k] * c[4]
-            out[10] = (c[3] * (u - yl[2]) + c[2] * (yl[0] - yl[1]) - sat * c[5]) / c[5]
+            out[10] = (0.5 * (arc_control(yl, c[signs + k - 1], c[sats + k - 1], c)
+                              + arc_control(yr, c[signs + k], c[sats + k], c))
+                       - boundary_command(yl, sat, c[2], c[3], c[5])) / c[4]
         return 0
     rank = 0
     for j in range(1, k):
