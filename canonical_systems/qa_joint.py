@@ -44,8 +44,8 @@ import shooting as sh
 
 from .parameters import validate_parameters
 from .qa_joint_kernels import (BOUNDARY_CONTROL, CONTACT_LOWER, CONTACT_UPPER, CONTINUOUS,
-                               N_HEAD, SATURATION, STATIONARY, SWITCH, qa_boundary, qa_interior,
-                               qa_rhs, simulate)
+                               DEFLECTION_ARC, ENTRY_LOWER, ENTRY_UPPER, N_HEAD, SATURATION,
+                               STATIONARY, SWITCH, qa_boundary, qa_interior, qa_rhs, simulate)
 
 DEG = np.pi / 180.0
 #: Commanded motor speeds of the sweeps (Figs. 7, 8) [rad/s]: 65..200 deg/s.
@@ -198,13 +198,16 @@ class QAStructure:
         Command sign per arc; ``BOUNDARY_CONTROL`` (0) for a boundary-control
         arc of the torque limit (``u = u_b(x)``, ``tau_md = sats[k] tau_max``);
         ``STATIONARY`` (2) for a stationary arc of the regularised problem
-        (``dH_eps/du = 0``, method (b-eps)).
+        (``dH_eps/du = 0``, method (b-eps)); ``DEFLECTION_ARC`` (3, with
+        ``sats[k] = 0``) for a boundary arc of the deflection bound.
     sats : tuple of int, length N
         0 unsaturated PD torque, +-1 torque held at +-tau_max.
     kinds : tuple of int, length N - 1
         Interior points: ``SWITCH`` (0, also the junctions of a
         boundary-control arc), ``SATURATION`` (2), contact +-1,
-        ``CONTINUOUS`` (3, a junction at which the command is continuous).
+        ``CONTINUOUS`` (3, a junction at which the command is continuous; also
+        the exit of a deflection boundary arc), ``MIDPOINT`` (4, the tie of two
+        stationary arcs), entry of a deflection boundary arc ``+-5``.
     """
 
     signs: tuple[int, ...]
@@ -241,8 +244,15 @@ class QAStructure:
     def n_contacts(self) -> int:
         return sum(1 for kind in self.kinds if kind in (CONTACT_UPPER, CONTACT_LOWER))
 
+    @property
+    def n_multipliers(self) -> int:
+        """Unknown jump multipliers: ``mu`` per contact, ``(nu0, nu1)`` per entry."""
+        return self.n_contacts + 2 * sum(1 for kind in self.kinds
+                                         if kind in (ENTRY_UPPER, ENTRY_LOWER))
+
     def interior_sizes(self) -> tuple[int, ...]:
-        return tuple(12 if kind in (CONTACT_UPPER, CONTACT_LOWER) else 11 for kind in self.kinds)
+        sizes = {CONTACT_UPPER: 12, CONTACT_LOWER: 12, ENTRY_UPPER: 13, ENTRY_LOWER: 13}
+        return tuple(sizes.get(kind, 11) for kind in self.kinds)
 
 
 def pack_constants(params: Mapping[str, Any], structure: QAStructure,
@@ -293,9 +303,14 @@ def arc_command(y: npt.NDArray[np.float64], sign: int, sat: int,
     ``sign umax`` on a bang arc, ``u_b(x) = thetadot + (sat tau_max - KP (theta_d -
     theta)) / KD`` on a boundary-control arc (``sign = 0``), the stationary
     point of ``H_eps`` on a stationary arc (``sign = STATIONARY``):
-    ``lam1 umax^2/eps`` (saturated), ``(lam1 + (KD/B) lam3) umax^2/eps``.
+    ``lam1 umax^2/eps`` (saturated), ``(lam1 + (KD/B) lam3) umax^2/eps``; on a
+    deflection boundary arc (``sign = DEFLECTION_ARC``) the command of ``S'' = 0``.
     """
     y = np.asarray(y, dtype=float)
+    if sign == DEFLECTION_ARC:
+        tau_j = joint_torque(y[1] - y[3], params["sigma"])
+        return y[2] + (tau_j * (1.0 + params["B"] / params["M"])
+                       - params["KP"] * (y[0] - y[1])) / params["KD"]
     if sign == STATIONARY:
         slope = y[5] if sat else y[5] + params["KD"] / params["B"] * y[7]
         return slope * params["umax"] ** 2 / eps
@@ -442,8 +457,8 @@ def canonical_problem(params: Mapping[str, Any], structure: QAStructure,
     """
     times = np.asarray(times, dtype=float)
     mu = np.asarray(mu_guess, dtype=float)
-    if mu.size != structure.n_contacts:
-        mu = np.zeros(structure.n_contacts)
+    if mu.size != structure.n_multipliers:
+        mu = np.zeros(structure.n_multipliers)
     if previous is not None:
         def guess(t: float, arc: int) -> npt.NDArray[np.float64]:
             return previous.sol(t)
@@ -457,7 +472,7 @@ def canonical_problem(params: Mapping[str, Any], structure: QAStructure,
     return sh.MPBVP(rhs=qa_rhs, boundary=qa_boundary, interior=qa_interior, n_states=10,
                     n_arcs=structure.n_arcs, n_boundary=10,
                     interior_sizes=structure.interior_sizes(), t0=0.0,
-                    tf=float(params["tf"]), n_parameters=structure.n_contacts,
+                    tf=float(params["tf"]), n_parameters=structure.n_multipliers,
                     constants=pack_constants(params, structure, eps),
                     guess=sh.Guess(times=times, y=guess, parameters=mu),
                     state_names=STATE_NAMES + ADJOINT_NAMES)
@@ -482,7 +497,8 @@ class MaximumPrincipleCheck:
         Smallest contact multiplier (must be >= 0).
     min_eta : float
         Smallest multiplier of the mixed constraint ``tau_md = s tau_max`` on
-        the boundary-control arcs, ``min(s sigma_unsat, -s lam1) / KD``,
+        the boundary-control arcs, ``min(s sigma_unsat, -s lam1) / KD``, and
+        of ``S'' = 0`` on deflection boundary arcs (``sign(phi) dH_eps/du``),
         scaled by ``umax / max_t sum_i |lam_i f_i|`` (must be >= 0; 0 without
         such arcs).
     gaps : list of (float, float, int, int, int)
@@ -555,7 +571,11 @@ def check_maximum_principle(params: Mapping[str, Any], structure: QAStructure,
     (a boundary-control or stationary arc keeps ``|u| <= umax``), the
     multipliers ``eta`` of the boundary-control arcs (from ``dL/du = 0``
     with the penalty) and ``mu`` of the contacts are non-negative, ``H_eps``
-    is constant and the deflection bound holds.  With ``eps > 0`` samples
+    is constant and the deflection bound holds.  On a boundary arc of the
+    deflection bound (adjoints of the indirect adjoining of ``S'' = 0``) the
+    candidates are compared with the adjoints of the direct adjoining,
+    ``lam - eta dS'/dx``, at which ``u_b(x)`` is a stationary point of
+    ``H_eps``, and ``eta = sign(phi) dH_eps/du >= 0``.  With ``eps > 0`` samples
     out of the arc's mode also count as gaps (so that
     :func:`repair_structure` replaces them by the best admissible candidate).
     """
@@ -589,7 +609,16 @@ def check_maximum_principle(params: Mapping[str, Any], structure: QAStructure,
             excess = np.abs(tau_md) - 1.0
         else:
             excess = 1.0 - sat * tau_md
-        if sign == STATIONARY:
+        if sign == DEFLECTION_ARC:
+            # eta = H_u / S''_u >= 0 (the unconstrained maximiser lies beyond the bound)
+            h_u = y[5] + KD / B * y[7] - eps * u_arc / umax ** 2
+            etas.append(float(np.min(np.sign(y[1] - y[3]) * h_u)) * umax / scale)
+            # the candidates compete with the adjoints of the direct adjoining,
+            # lam - eta dS'/dx (lam3 - w, lam5 + w): they make u_b(x) stationary
+            y = y.copy()
+            y[7] -= h_u * B / KD
+            y[9] += h_u * B / KD
+        if sign in (STATIONARY, DEFLECTION_ARC):
             excess = np.maximum(excess, np.abs(u_arc) / umax - 1.0)
         mode_errors.append(float(np.max(excess)))
         gap = np.empty(t.size)
@@ -617,7 +646,12 @@ def check_maximum_principle(params: Mapping[str, Any], structure: QAStructure,
     tt = np.linspace(0.0, tf, 4 * n_points)
     yy = result.sol(tt)
     violation = float(np.max(np.abs(yy[1] - yy[3])) - params["sigma"])
-    mu_min = float(np.min(result.parameters)) if result.parameters.size else 0.0
+    # the contact multipliers mu (the entries' (nu0, nu1) follow their entry)
+    widths = [1 if kind in (CONTACT_UPPER, CONTACT_LOWER) else 2 for kind in structure.kinds
+              if kind in (CONTACT_UPPER, CONTACT_LOWER, ENTRY_UPPER, ENTRY_LOWER)]
+    starts = np.cumsum([0] + widths[:-1])
+    mus = [result.parameters[i] for i, w in zip(starts, widths) if w == 1]
+    mu_min = float(np.min(mus)) if mus else 0.0
     eta_min = min(etas) if etas else 0.0
     problems = []
     if max(mode_errors) > MODE_TOL:
@@ -675,7 +709,8 @@ def repair_structure(structure: QAStructure, times: npt.NDArray[np.float64],
             parts.append((start, times[k + 1], structure.signs[k], structure.sats[k]))
         for j, part in enumerate(parts):
             if pieces:
-                contact = j == 0 and structure.kinds[k - 1] in (CONTACT_UPPER, CONTACT_LOWER)
+                contact = j == 0 and structure.kinds[k - 1] in (CONTACT_UPPER, CONTACT_LOWER,
+                                                                ENTRY_UPPER, ENTRY_LOWER)
                 joints.append(structure.kinds[k - 1] if contact else None)
             pieces.append(part)
     signs, sats, kinds, bounds = [pieces[0][2]], [pieces[0][3]], [], [pieces[0][0]]

@@ -87,10 +87,14 @@ from shooting._jit import njit
 N_HEAD = 9
 #: Interior-point kinds.
 SWITCH, SATURATION, CONTACT_UPPER, CONTACT_LOWER, CONTINUOUS, MIDPOINT = 0, 2, 1, -1, 3, 4
+#: Entries into a boundary arc of ``phi <= sigma`` / ``-phi <= sigma`` (exits are ``CONTINUOUS``).
+ENTRY_UPPER, ENTRY_LOWER = 5, -5
 #: ``sign_k`` of a boundary-control arc of the torque limit (``u = u_b(x)``).
 BOUNDARY_CONTROL = 0
 #: ``sign_k`` of a stationary arc of the regularised problem (``dH_eps/du = 0``).
 STATIONARY = 2
+#: ``sign_k`` of a boundary arc of the deflection bound (``|phi| = sigma``, ``sat_k = 0``).
+DEFLECTION_ARC = 3
 
 
 @njit(cache=True)
@@ -218,10 +222,17 @@ def arc_control(y, sign, sat, c):
     """The command ``u`` [rad/s] of an arc at ``y`` (10,): ``sign umax``, ``u_b(x)``
     (``sign = BOUNDARY_CONTROL``) or the stationary point of ``H_eps`` on the
     arc's piece (``sign = STATIONARY``: ``lam1 umax^2/eps`` saturated,
-    ``(lam1 + (KD/B) lam3) umax^2/eps`` unsaturated)."""
+    ``(lam1 + (KD/B) lam3) umax^2/eps`` unsaturated); ``sign = DEFLECTION_ARC``:
+    the command that keeps ``S'' = 0`` on a boundary arc of the deflection
+    bound, ``thetadot + (tau_J(phi)(1 + B/M) - KP (theta_d - theta))/KD``."""
     B, KP, KD, umax, tau_max, eps = c[1], c[2], c[3], c[4], c[5], c[8]
     if sign == 0.0:
         return boundary_command(y, sat, KP, KD, tau_max)
+    if sign == 3.0:
+        # S'' = (tau_md - tau_J)/B - tau_J/M = 0: tau_md = tau_J(phi) (1 + B/M)
+        phi = y[1] - y[3]
+        tau_j = 40.0 * (math.exp(15.0 * (phi - c[6])) - math.exp(15.0 * (-phi - c[6])))
+        return y[2] + (tau_j * (1.0 + B / c[0]) - KP * (y[0] - y[1])) / KD
     if sign == 2.0:
         slope = y[5] if sat != 0.0 else y[5] + KD / B * y[7]
         return slope * umax * umax / eps
@@ -265,6 +276,13 @@ def qa_rhs(arc, t, y, p, c, out):
     out[4] = tau_j / M
     out[8] = lam_star * dtau
     out[9] = -y[8]
+    if sign == 3.0:
+        # + eta dS''/dx, eta = (dH_eps/du) / (dS''/du) (both signs of the bound)
+        w = (y[5] + KD / B * y[7] - c[8] * u / (umax * umax)) * B / KD
+        out[5] += w * KP / B
+        out[6] += w * ((-KP - dtau) / B - dtau / M)
+        out[7] -= w * KD / B
+        out[8] += w * dtau * (1.0 / B + 1.0 / M)
     return 0
 
 
@@ -299,7 +317,7 @@ def qa_interior(k, times, yl, yr, p, c, out):
     sats = N_HEAD + n_arcs
     kinds = N_HEAD + 2 * n_arcs
     kind = c[kinds + k - 1]
-    if kind == 0.0 or kind >= 2.0:
+    if kind == 0.0 or (kind >= 2.0 and kind <= 4.0):
         for i in range(10):
             out[i] = yr[i] - yl[i]
         if kind == 0.0:
@@ -323,11 +341,26 @@ def qa_interior(k, times, yl, yr, p, c, out):
         value = c[kinds + j - 1]
         if value == 1.0 or value == -1.0:
             rank += 1
+        elif value == 5.0 or value == -5.0:
+            rank += 2
     mu = p[rank]
-    out[0] = kind * (yl[1] - yl[3]) - c[6]
-    out[1] = kind * (yl[2] - yl[4])
+    side = kind
+    if kind == 5.0 or kind == -5.0:
+        side = kind / 5.0
+    out[0] = side * (yl[1] - yl[3]) - c[6]
+    out[1] = side * (yl[2] - yl[4])
     for i in range(10):
         out[2 + i] = yr[i] - yl[i]
+    if side != kind:
+        # entry of a boundary arc: lam(t+) = lam(t-) + nu0 dS/dx + nu1 dS'/dx, u continuous
+        nu1 = p[rank + 1]
+        out[2 + 6] -= mu * side
+        out[2 + 8] += mu * side
+        out[2 + 7] -= nu1 * side
+        out[2 + 9] += nu1 * side
+        out[12] = (arc_control(yl, c[signs + k - 1], c[sats + k - 1], c)
+                   - arc_control(yr, c[signs + k], c[sats + k], c)) / c[4]
+        return 0
     out[2 + 6] -= mu * kind
     out[2 + 8] += mu * kind
     return 0
