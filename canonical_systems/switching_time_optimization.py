@@ -235,7 +235,7 @@ class CommandResult:
 
 def optimize_command(params: Mapping[str, Any], n_intervals: int = 90, dt: float = 1e-4,
                      start: SwitchingTimeResult | CommandResult | None = None, maxiter: int = 300,
-                     restarts: int = 4, check_dt: float = 2e-6) -> CommandResult:
+                     restarts: int = 4, check_dt: float = 2e-6, eps: float = 0.0) -> CommandResult:
     """Direct transcription: piecewise-constant ``u`` on a uniform grid, SLSQP.
 
     An independent cross-check of methods (a) and (b): no assumption on the
@@ -243,7 +243,9 @@ def optimize_command(params: Mapping[str, Any], n_intervals: int = 90, dt: float
     subject to ``|phi| <= sigma`` after every RK4 step, the model simulated by
     the compiled RK4 (:func:`.qa_joint.simulate_command`, steps of at most
     ``dt``); gradients by forward differences (``FD_STEP`` of ``umax``), one
-    simulation per interval.
+    simulation per interval.  With ``eps > 0`` it maximises the regularised
+    objective of method (b-eps), ``qdot(tf) - (eps/2) (tf/n) sum_j (u_j/umax)^2``
+    (exact for the piecewise-constant command; docs/qa_joint.md, 3.4).
 
     Parameters
     ----------
@@ -266,6 +268,9 @@ def optimize_command(params: Mapping[str, Any], n_intervals: int = 90, dt: float
     check_dt : float
         Step of the final re-simulation that gives ``objective`` and
         ``violation`` [s].
+    eps : float
+        Weight of the regularisation [rad/s] (0: ``max qdot(tf)``).  The
+        result's ``objective`` is ``qdot(tf)`` in either case.
     """
     from scipy.optimize import minimize
 
@@ -284,7 +289,8 @@ def optimize_command(params: Mapping[str, Any], n_intervals: int = 90, dt: float
     best = [-np.inf, None]
 
     def run(w: npt.NDArray[np.float64]) -> tuple[float, npt.NDArray[np.float64]]:
-        """``qdot(tf)`` and the bound's margins ``sigma -+ phi`` after every step (2 n m,).
+        """``qdot(tf)`` (minus the regularisation) and the bound's margins ``sigma -+ phi``
+        after every step (2 n m,).
 
         Records the fastest feasible command seen: on this nonsmooth problem
         (saturation kinks) SLSQP's line search can end on an infeasible iterate
@@ -292,7 +298,8 @@ def optimize_command(params: Mapping[str, Any], n_intervals: int = 90, dt: float
         """
         simulate(grid, w, levels, constants, steps, 0, traj)
         phi = traj[1:, 2] - traj[1:, 4]
-        speed, margins = float(traj[-1, 5]), np.concatenate([sigma - phi, sigma + phi])
+        speed = float(traj[-1, 5]) - 0.5 * eps * tf * float(np.mean(w * w))
+        margins = np.concatenate([sigma - phi, sigma + phi])
         if speed > best[0] and margins.min() >= -FEASIBLE_TOL and np.all(np.abs(w) <= 1.0):
             best[0], best[1] = speed, w.copy()
         return speed, margins
