@@ -43,9 +43,9 @@ from scipy.integrate import solve_ivp
 import shooting as sh
 
 from .parameters import validate_parameters
-from .qa_joint_kernels import (BOUNDARY_CONTROL, CONTACT_LOWER, CONTACT_UPPER, CONTINUOUS,
-                               DEFLECTION_ARC, ENTRY_LOWER, ENTRY_UPPER, N_HEAD, SATURATION,
-                               STATIONARY, SWITCH, qa_boundary, qa_interior, qa_rhs, simulate)
+from .qa_joint_kernels import (BOUNDARY_CONTROL, CONTACT_LOWER, CONTACT_UPPER, DEFLECTION_ARC,
+                               ENTRY_LOWER, ENTRY_UPPER, N_HEAD, SATURATION, STATIONARY, SWITCH,
+                               qa_boundary, qa_interior, qa_rhs, simulate)
 
 DEG = np.pi / 180.0
 #: Commanded motor speeds of the sweeps (Figs. 7, 8) [rad/s]: 65..200 deg/s.

@@ -32,6 +32,7 @@ admissible command ``int (u/umax)^2 <= tf``).
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
@@ -119,9 +120,9 @@ class RegularizedSolution:
     eps : float
         ``eps`` of ``result`` [rad/s] (the smallest verified one).
     result : shooting.SolveResult
-        The last verified extremal.
+        The last verified extremal (the failed first solve if there is none).
     structure : QAStructure
-    check : MaximumPrincipleCheck
+    check : MaximumPrincipleCheck or None
     log : list of RegularizedStep
         Every accepted extremal, ``eps`` decreasing.
     """
@@ -132,13 +133,13 @@ class RegularizedSolution:
     eps: float
     result: sh.SolveResult
     structure: QAStructure
-    check: MaximumPrincipleCheck
+    check: MaximumPrincipleCheck | None
     log: list[RegularizedStep]
 
     @property
     def final_speed(self) -> float:
-        """``qdot(tf)`` [rad/s] of the last verified extremal."""
-        return self.log[-1].final_speed
+        """``qdot(tf)`` [rad/s] of the last verified extremal (NaN without one)."""
+        return self.log[-1].final_speed if self.log else float("nan")
 
 
 def describe(structure: QAStructure) -> str:
@@ -396,22 +397,34 @@ def solve_regularized(params: Mapping[str, Any], eps_final: float = 1.0,
     -------
     RegularizedSolution
         ``success`` when ``eps_final`` was reached; otherwise the smallest
-        verified ``eps`` and why the continuation stopped.
+        verified ``eps`` and why the continuation stopped (never raises for
+        a failed solve).
+
+    Raises
+    ------
+    ValueError
+        Invalid parameters, ``adjust_stiffness``, or an ``eps`` range or
+        ``factor`` out of bounds.
     """
     params = validate_parameters("H", params)
     if params["adjust_stiffness"]:
         raise ValueError("method (b-eps) needs a fixed preset (adjust_stiffness = false)")
     if not (0.0 < eps_final <= eps_start and 0.0 < factor < 1.0):
         raise ValueError("need 0 < eps_final <= eps_start and 0 < factor < 1")
-    say = print if verbose else (lambda *a: None)
+    def say(line: str) -> None:
+        if verbose:
+            print(line, file=sys.stderr, flush=True)
+
     structure = QAStructure((STATIONARY,), (0,), ())
     result = first_extremal(params, eps_start)
     check = check_maximum_principle(params, structure, result, eps=eps_start) \
         if result.success else None
-    if check is None or not check.ok:
-        raise RuntimeError(f"the first extremal at eps = {eps_start} failed: "
-                           f"{result.message if check is None else check.message}")
     log: list[RegularizedStep] = []
+    if check is None or not check.ok:
+        why = result.message if check is None else check.message
+        return RegularizedSolution(False, f"the first extremal at eps = {eps_start:.6g} "
+                                   f"(one stationary arc) failed: {why}", dict(params),
+                                   eps_start, result, structure, check, log)
 
     def accept(eps, result, structure, check, notes):
         speed, objective = regularized_objective(params, structure, result, eps)
