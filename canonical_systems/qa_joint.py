@@ -221,11 +221,16 @@ class QAStructure:
         for k, (sign, sat) in enumerate(zip(self.signs, self.sats)):
             if sign == BOUNDARY_CONTROL and sat not in (1, -1):
                 raise ValueError(f"arc {k}: a boundary-control arc needs sats = +-1")
+            if sign == DEFLECTION_ARC and sat != 0:
+                raise ValueError(f"arc {k}: a deflection boundary arc is unsaturated (sats = 0)")
         for k, kind in enumerate(self.kinds):
             if kind == SWITCH and self.signs[k] == self.signs[k + 1] and (
                     self.signs[k] != STATIONARY or self.sats[k] == self.sats[k + 1]):
                 raise ValueError(f"interior point {k + 1} is a switch without a change of "
                                  f"the command")
+            if (kind in (ENTRY_UPPER, ENTRY_LOWER)) != (self.signs[k + 1] == DEFLECTION_ARC):
+                raise ValueError(f"interior point {k + 1}: deflection boundary arcs start at an "
+                                 f"entry (kind +-5), and only there")
             if kind == SATURATION and (self.signs[k] != self.signs[k + 1]
                                        or self.sats[k] == self.sats[k + 1]):
                 raise ValueError(f"interior point {k + 1}: a saturation junction changes the "

@@ -204,3 +204,16 @@ def test_direct_transcription_of_the_regularised_problem_agrees(params):
                             EPS)
     mean = u.reshape(n, fine).mean(axis=1) / params["umax"]
     assert np.max(np.abs(direct.command - mean)) < 0.02
+
+
+def test_structure_rejects_inconsistent_deflection_arcs():
+    from canonical_systems.qa_joint import QAStructure
+    from canonical_systems.qa_joint_kernels import CONTINUOUS, ENTRY_UPPER, SWITCH
+    ok = QAStructure((STATIONARY, DEFLECTION_ARC, STATIONARY), (0, 0, 0), (ENTRY_UPPER, CONTINUOUS))
+    assert ok.n_multipliers == 2 and ok.interior_sizes() == (13, 11)
+    with pytest.raises(ValueError, match="unsaturated"):
+        QAStructure((STATIONARY, DEFLECTION_ARC, STATIONARY), (0, 1, 0), (ENTRY_UPPER, CONTINUOUS))
+    with pytest.raises(ValueError, match="entry"):
+        QAStructure((STATIONARY, DEFLECTION_ARC, STATIONARY), (0, 0, 0), (SWITCH, CONTINUOUS))
+    with pytest.raises(ValueError, match="entry"):
+        QAStructure((STATIONARY, STATIONARY), (0, 1), (ENTRY_UPPER,))
