@@ -44,8 +44,9 @@ import shooting as sh
 
 from .parameters import validate_parameters
 from .qa_joint_kernels import (BOUNDARY_CONTROL, CONTACT_LOWER, CONTACT_UPPER, DEFLECTION_ARC,
-                               ENTRY_LOWER, ENTRY_UPPER, N_HEAD, SATURATION, STATIONARY, SWITCH,
-                               qa_boundary, qa_interior, qa_rhs, simulate)
+                               ENTRY_LOWER, ENTRY_UPPER, FREE_START, N_HEAD, SATURATION,
+                               STATIONARY, SWITCH, qa_boundary, qa_interior, qa_rhs,
+                               simulate_from)
 
 DEG = np.pi / 180.0
 #: Commanded motor speeds of the sweeps (Figs. 7, 8) [rad/s]: 65..200 deg/s.
@@ -77,6 +78,9 @@ CONTACT_RTOL = 1e-4
 #: step at which the simulated adjuster latches); values above
 #: -LAM_STAR_RTOL max|lam*| count as non-negative.
 LAM_STAR_RTOL = 1e-4
+#: Method (b) may fall below method (a) by at most this [rad/s] (their
+#: objectives are accurate to about 1e-9 and 1e-8 rad/s: tests/test_case_h.py).
+B_VS_A_TOL = 1e-6
 
 
 # --------------------------------------------------------------------------- model
@@ -153,7 +157,8 @@ class Simulation:
 
 def simulate_command(params: Mapping[str, Any], times: npt.ArrayLike, signs: npt.ArrayLike,
                      dt: float = 2e-4, adjust: bool | None = None,
-                     levels: npt.ArrayLike | None = None) -> Simulation:
+                     levels: npt.ArrayLike | None = None,
+                     x0: npt.ArrayLike | None = None) -> Simulation:
     """Simulate the QA joint from rest under ``u = signs[k] umax`` on ``[times[k], times[k+1]]``.
 
     Parameters
@@ -171,6 +176,8 @@ def simulate_command(params: Mapping[str, Any], times: npt.ArrayLike, signs: npt
     levels : array_like, shape (N,), optional
         ``+-1`` on boundary-control arcs (``u = u_b(x)`` holds
         ``tau_md = levels[k] tau_max``), 0 elsewhere (default: none).
+    x0 : array_like, shape (5,), optional
+        State at ``times[0]`` (default: rest, ``x = 0``).
     """
     times = np.asarray(times, dtype=np.float64)
     signs = np.asarray(signs, dtype=np.float64)
@@ -179,7 +186,9 @@ def simulate_command(params: Mapping[str, Any], times: npt.ArrayLike, signs: npt
         adjust = bool(params.get("adjust_stiffness", False))
     steps = np.maximum(1, np.ceil(np.diff(times) / dt)).astype(np.int64)
     traj = np.empty((int(steps.sum()) + 1, 8))
-    info = simulate(times, signs, levels, simulation_constants(params), steps, int(adjust), traj)
+    start = np.zeros(5) if x0 is None else np.asarray(x0, dtype=np.float64)
+    info = simulate_from(start, times, signs, levels, simulation_constants(params), steps,
+                         int(adjust), traj)
     return Simulation(t=traj[:, 0].copy(), x=traj[:, 1:6].T.copy(), sigma=traj[:, 6].copy(),
                       tau_md=traj[:, 7].copy(), violation=float(info[0]),
                       t_b=float(info[1]) if info[1] >= 0 else float("nan"),
@@ -199,7 +208,10 @@ class QAStructure:
         arc of the torque limit (``u = u_b(x)``, ``tau_md = sats[k] tau_max``);
         ``STATIONARY`` (2) for a stationary arc of the regularised problem
         (``dH_eps/du = 0``, method (b-eps)); ``DEFLECTION_ARC`` (3, with
-        ``sats[k] = 0``) for a boundary arc of the deflection bound.
+        ``sats[k] = 0``) for a boundary arc of the deflection bound;
+        ``FREE_START`` (4, first arc only, ``sats[0] = 0``, followed by a
+        contact) for the free first stretch before a first contact
+        (docs/qa_joint.md, 3.6).
     sats : tuple of int, length N
         0 unsaturated PD torque, +-1 torque held at +-tau_max.
     kinds : tuple of int, length N - 1
@@ -223,6 +235,10 @@ class QAStructure:
                 raise ValueError(f"arc {k}: a boundary-control arc needs sats = +-1")
             if sign == DEFLECTION_ARC and sat != 0:
                 raise ValueError(f"arc {k}: a deflection boundary arc is unsaturated (sats = 0)")
+            if sign == FREE_START and (k != 0 or sat != 0 or n < 2
+                                       or self.kinds[0] not in (CONTACT_UPPER, CONTACT_LOWER)):
+                raise ValueError(f"arc {k}: the free first stretch is arc 0 (sats = 0), "
+                                 f"followed by a contact")
         for k, kind in enumerate(self.kinds):
             if kind == SWITCH and self.signs[k] == self.signs[k + 1] and (
                     self.signs[k] != STATIONARY or self.sats[k] == self.sats[k + 1]):
@@ -305,13 +321,16 @@ def arc_command(y: npt.NDArray[np.float64], sign: int, sat: int,
                 params: Mapping[str, Any], eps: float = 0.0) -> npt.NDArray[np.float64]:
     """The command ``u`` [rad/s] of an arc along states ``y``, shape (10, m) -> (m,).
 
-    ``sign umax`` on a bang arc, ``u_b(x) = thetadot + (sat tau_max - KP (theta_d -
+    0 on the free first stretch (``sign = FREE_START``: a device, the command
+    there is the steering's), ``sign umax`` on a bang arc, ``u_b(x) = thetadot + (sat tau_max - KP (theta_d -
     theta)) / KD`` on a boundary-control arc (``sign = 0``), the stationary
     point of ``H_eps`` on a stationary arc (``sign = STATIONARY``):
     ``lam1 umax^2/eps`` (saturated), ``(lam1 + (KD/B) lam3) umax^2/eps``; on a
     deflection boundary arc (``sign = DEFLECTION_ARC``) the command of ``S'' = 0``.
     """
     y = np.asarray(y, dtype=float)
+    if sign == FREE_START:
+        return np.zeros(y.shape[1:])
     if sign == DEFLECTION_ARC:
         tau_j = joint_torque(y[1] - y[3], params["sigma"])
         return y[2] + (tau_j * (1.0 + params["B"] / params["M"])
@@ -326,7 +345,8 @@ def arc_command(y: npt.NDArray[np.float64], sign: int, sat: int,
 
 def structure_from_simulation(params: Mapping[str, Any], times: npt.ArrayLike,
                               signs: npt.ArrayLike, dt: float = 1e-5,
-                              levels: npt.ArrayLike | None = None
+                              levels: npt.ArrayLike | None = None,
+                              x0: npt.ArrayLike | None = None
                               ) -> tuple[QAStructure, npt.NDArray[np.float64]]:
     """Arc structure and arc boundaries of a simulated piecewise command.
 
@@ -335,7 +355,8 @@ def structure_from_simulation(params: Mapping[str, Any], times: npt.ArrayLike,
     boundary-control arcs (``levels[k] = +-1``, ``signs[k]`` ignored) keep
     their torque mode; a deflection maximum within ``CONTACT_RTOL`` of the
     bound becomes a contact point.  Arcs of zero length (coincident switching
-    times) are dropped, neighbouring arcs with the same command merged.
+    times) are dropped, neighbouring arcs with the same command merged.  The
+    motion starts at rest, or at ``x0`` at ``times[0]``.
     """
     times = np.asarray(times, dtype=float)
     levels = np.zeros(len(signs), dtype=int) if levels is None else np.asarray(levels, dtype=int)
@@ -352,7 +373,7 @@ def structure_from_simulation(params: Mapping[str, Any], times: npt.ArrayLike,
         merged_l.append(level)
     times = np.array(merged_t + [times[-1]])
     signs, levels = np.array(merged_s), np.array(merged_l)
-    sim = simulate_command(params, times, signs, dt=dt, adjust=False, levels=levels)
+    sim = simulate_command(params, times, signs, dt=dt, adjust=False, levels=levels, x0=x0)
     tau_max, sigma = params["tau_max"], params["sigma"]
     points = []   # (time, kind, arc sign after, sat after)
     for k, s in enumerate(signs):
@@ -416,6 +437,8 @@ def adjoint_guess(params: Mapping[str, Any], structure: QAStructure,
     out[:, -1] = lam
     for k in range(structure.n_arcs - 1, -1, -1):
         a, b = times[k], times[k + 1]
+        if structure.signs[k] == FREE_START:
+            break           # lam = 0 there (the rows stay zero)
 
         def rhs(t, l, k=k):
             y = np.concatenate([x_of(min(max(t, sim.t[0]), sim.t[-1])), l])
@@ -513,6 +536,10 @@ class MaximumPrincipleCheck:
         candidate where the gap is largest, as an arc of
         :class:`QAStructure` (``sign = BOUNDARY_CONTROL``, ``sat = +-1`` for a
         kink; else ``+-1`` and the torque mode of ``+-umax`` there).
+    gap_worth : float
+        ``int (max_u H_eps(u) - H_eps(u*)) dt`` over the gaps [rad/s]: what
+        needle variations of the command there add to ``J`` to first order
+        (0 without gaps).
     """
 
     ok: bool
@@ -523,6 +550,7 @@ class MaximumPrincipleCheck:
     min_multiplier: float
     min_eta: float = 0.0
     gaps: list[tuple[float, float, int, int, int]] = field(default_factory=list)
+    gap_worth: float = 0.0
 
 
 def _candidate_controls(y: npt.NDArray[np.float64], params: Mapping[str, Any],
@@ -565,7 +593,8 @@ def _runs(flags: npt.NDArray[np.bool_]) -> list[tuple[int, int]]:
 def check_maximum_principle(params: Mapping[str, Any], structure: QAStructure,
                             result: sh.SolveResult, n_points: int = 3001,
                             h_tol: float = H_GAP_TOL, constraint_tol: float = 1e-8,
-                            eps: float = 0.0) -> MaximumPrincipleCheck:
+                            eps: float = 0.0, worth_tol: float | None = None
+                            ) -> MaximumPrincipleCheck:
     """Sample the extremal strictly inside every arc and test Pontryagin's conditions.
 
     The command of each arc must maximise ``H_eps`` (``H`` for ``eps = 0``)
@@ -583,6 +612,11 @@ def check_maximum_principle(params: Mapping[str, Any], structure: QAStructure,
     ``H_eps``, and ``eta = sign(phi) dH_eps/du >= 0``.  With ``eps > 0`` samples
     out of the arc's mode also count as gaps (so that
     :func:`repair_structure` replaces them by the best admissible candidate).
+
+    With ``worth_tol`` [rad/s] the command passes where it fails to maximise
+    ``H`` as long as the first-order worth of all gaps (``gap_worth``) is at
+    most ``worth_tol``: the gaps are reported, but no needle variation can
+    then raise ``J`` by more than that to first order.
     """
     umax, KP, KD, B, tau_max = (params[k] for k in ("umax", "KP", "KD", "B", "tau_max"))
     times = result.times
@@ -602,6 +636,10 @@ def check_maximum_principle(params: Mapping[str, Any], structure: QAStructure,
     hs, mode_errors, etas, gaps, worst = [], [0.0], [], [], -np.inf
     for k, (t, y) in enumerate(samples):
         sign, sat = structure.signs[k], structure.sats[k]
+        if sign == FREE_START:
+            # lam = 0: every command maximises H; the motion there is the
+            # steering's (canonical_systems.qa_free_start), checked on its own
+            continue
         u_arc = arc_command(y, sign, sat, params, eps)
         tau_md = (KD * (u_arc - y[2]) + KP * (y[0] - y[1])) / tau_max
         if sign == BOUNDARY_CONTROL:
@@ -662,8 +700,10 @@ def check_maximum_principle(params: Mapping[str, Any], structure: QAStructure,
     if max(mode_errors) > MODE_TOL:
         problems.append(f"an arc leaves its torque mode (by {max(mode_errors):.2e} of tau_max "
                         f"or umax)")
-    if worst > h_tol:
-        problems.append(f"the command does not maximise H (gap {worst:.2e} of max|H|)")
+    worth = _gap_worth(params, structure, result, gaps, eps)
+    if worst > h_tol and (worth_tol is None or worth > worth_tol):
+        problems.append(f"the command does not maximise H (gap {worst:.2e} of max|H|, "
+                        f"worth {worth:.2e} rad/s to first order)")
     if eta_min < -h_tol:
         problems.append(f"a boundary-control multiplier is negative ({eta_min:.2e})")
     if spread > h_tol:
@@ -673,10 +713,31 @@ def check_maximum_principle(params: Mapping[str, Any], structure: QAStructure,
     if mu_min < -1e-8:
         problems.append(f"a contact multiplier is negative ({mu_min:.3e})")
     message = "; ".join(problems) if problems else (
-        f"H gap {worst:.1e}, H spread {spread:.1e}, min eta {eta_min:.1e}, "
-        f"constraint margin {-violation:.1e} rad")
+        f"H gap {worst:.1e} (worth {worth:.1e} rad/s), H spread {spread:.1e}, "
+        f"min eta {eta_min:.1e}, constraint margin {-violation:.1e} rad")
     return MaximumPrincipleCheck(not problems, message, worst, spread, violation, mu_min,
-                                 eta_min, gaps)
+                                 eta_min, gaps, worth)
+
+
+def _gap_worth(params: Mapping[str, Any], structure: QAStructure, result: sh.SolveResult,
+               gaps: list[tuple[float, float, int, int, int]], eps: float,
+               n_points: int = 201) -> float:
+    """``int (max_u H_eps(u) - H_eps(u*)) dt`` over the gaps [rad/s] (trapezoidal rule).
+
+    ``H`` is the rate at which replacing the command by ``u`` on a short
+    interval changes ``J`` (the objective's adjoint is 1), so this is the
+    first-order gain of needle variations on the failing intervals.
+    """
+    total = 0.0
+    for a, b, arc, _, _ in gaps:
+        t = np.linspace(a, b, n_points)
+        y = result.sol(t)
+        u = arc_command(y, structure.signs[arc], structure.sats[arc], params, eps)
+        gap = [max(hamiltonian_numpy(y[:, j], v, params, eps=eps)
+                   for v, _, _ in _candidate_controls(y[:, j], params, eps))
+               - hamiltonian_numpy(y[:, j], u[j], params, eps=eps) for j in range(t.size)]
+        total += float(np.trapezoid(np.maximum(gap, 0.0), t))
+    return total
 
 
 def repair_structure(structure: QAStructure, times: npt.NDArray[np.float64],
@@ -881,6 +942,12 @@ class QASolution:
         ``min lam*`` over the adjustment interval (NaN without adjuster).
     wall_time : float
         Seconds for the whole case.
+    steering : SteeringResult or None
+        With a free first stretch (``structure.signs[0] == FREE_START``): the
+        command that brings the joint from rest to the contact state
+        (:func:`.switching_time_optimization.steer_to_contact`).
+    structure_changes : list of str
+        How the reported structure was reached (printed by ``shooting solve``).
     """
 
     case: str
@@ -891,6 +958,8 @@ class QASolution:
     check: MaximumPrincipleCheck | None = None
     lam_star_min: float = float("nan")
     wall_time: float = 0.0
+    steering: Any = None
+    structure_changes: list[str] = field(default_factory=list)
 
     @property
     def objective(self) -> float:
@@ -931,6 +1000,23 @@ class QASolution:
         """Entries into and exits from motor-torque saturation [s]."""
         return self._interior((SATURATION,))
 
+    def _free_stretch(self, t, before, x, u):
+        """States and command with the free first stretch replaced by the steering."""
+        x, u = x.copy(), u.copy()
+        if self.steering is None:
+            x[:, before], u[before] = np.nan, np.nan
+            return x, u
+        steer = self.steering
+        sim = simulate_command(self.params, steer.times, steer.command, dt=1e-5, adjust=False)
+        # the extremal fixes q(t1) = 0; the steering ends wherever it ends
+        shift = np.array([1.0, 1.0, 0.0, 1.0, 0.0])[:, None] * sim.x[3, -1]
+        x[:, ~before] += shift
+        x[:, before] = np.array([np.interp(t[before], sim.t, row) for row in sim.x])
+        arc = np.clip(np.searchsorted(steer.times, t[before], side="right") - 1, 0,
+                      len(steer.command) - 1)
+        u[before] = np.asarray(steer.command)[arc] * self.params["umax"]
+        return x, u
+
     def trajectory(self, n_points: int = 2001) -> dict[str, npt.NDArray[np.float64]]:
         """``t``, states, adjoints, ``u`` and ``sigma`` (the switching function).
 
@@ -938,7 +1024,10 @@ class QASolution:
         ``lam1`` on saturated ones; on a boundary-control arc (``H`` has a
         kink at ``u``) the slope of the unsaturated side, ``lam1 + (KD/B) lam3``.  Without a shooting solution (stiffness
         adjuster) the adjoints are the final-value problem of Appendix A on
-        ``[t_b, tf]`` and NaN before ``t_b``.
+        ``[t_b, tf]`` and NaN before ``t_b``.  With a free first stretch the
+        states and the command before the first contact are those of the
+        steering (angles shifted so that the motion is continuous), NaN
+        without one; the adjoints there are zero.
         """
         p = self.params
         if self.result.sol is not None:
@@ -950,6 +1039,8 @@ class QASolution:
             for k in range(self.structure.n_arcs):
                 on = arc == k
                 u[on] = arc_command(y[:, on], self.structure.signs[k], self.structure.sats[k], p)
+            if self.structure.signs[0] == FREE_START:
+                y[:5], u = self._free_stretch(t, arc == 0, y[:5], u)
             sats = np.asarray(self.structure.sats, float)[arc]
             sats[np.asarray(self.structure.signs)[arc] == BOUNDARY_CONTROL] = 0.0
         else:
@@ -1026,5 +1117,25 @@ def solve_qa_case(params: Mapping[str, Any], direct=None) -> QASolution:
         return QASolution("H", dict(params), _wrap_direct(direct, message, status), None,
                           direct, lam_star_min=low, wall_time=time.perf_counter() - started)
     result, structure, check = solve_indirect(params, direct.times, direct.signs)
-    return QASolution("H", dict(params), result, structure, direct, check,
-                      wall_time=time.perf_counter() - started)
+    if result.success:
+        return QASolution("H", dict(params), result, structure, direct, check,
+                          wall_time=time.perf_counter() - started)
+    # the bang-bang structure of (a) has no extremal: the strong maximum
+    # principle leaves vanishing adjoints before a first contact (docs 3.5, 3.6)
+    from .qa_free_start import solve_free_start
+    free = solve_free_start(params)
+    first = (f"method (b) on the structure of method (a) failed: "
+             f"{result.message.split('. ')[0]}")
+    speed = (float(free.result.sol(free.result.final_time)[4]) if free.result.sol is not None
+             else float("nan"))
+    if not free.result.success or speed < direct.objective - B_VS_A_TOL:
+        outcome = (free.result.message.split('. ')[0] if not free.result.success else
+                   f"its extremal ({speed:.9g} rad/s) is below method (a)")
+        result = replace(result, message=f"{result.message} With a free first stretch: "
+                                         f"{outcome}.")
+        return QASolution("H", dict(params), result, structure, direct, check,
+                          wall_time=time.perf_counter() - started)
+    changes = [first, f"free first stretch until the first contact at "
+                      f"{free.contact_time:.9g} s (adjoints zero before it)"] + free.repairs
+    return QASolution("H", dict(params), free.result, free.structure, direct, free.check,
+                      wall_time=time.perf_counter() - started, structure_changes=changes)

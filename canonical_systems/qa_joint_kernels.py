@@ -48,6 +48,14 @@ continuous by itself), 4 a tie of two stationary arcs on adjacent pieces of
 ``H`` (``lam`` continuous and the kink between the pieces halfway between
 the two stationary commands: ``H_eps`` continuity divided by the jump of
 ``u``, which stays regular as the jump vanishes).
+``sign_0 = 4`` (``FREE_START``, only as the first arc, followed by a contact)
+marks the *free first stretch* of docs/qa_joint.md, 3.6: the adjoints vanish
+before a first contact, so any admissible command that reaches the contact
+state is optimal there.  The arc is a device: ``y' = 0`` (the state is the
+contact state, found by Newton, the adjoints are zero), and the boundary
+conditions become ``lam(0) = 0``, ``q(0) = 0`` (the model depends only on
+angle differences) and ``lam1 = lam2 = lam3 = 0``, ``lam5 = 1`` at ``tf``
+(``lam4(tf) = 0`` then follows from the conserved ``lam1 + lam2 + lam4``).
 
 The adjoints are ``lam' = -dH/dx`` of ``H = lam^T f`` (eq. 39, corrected in
 docs/errata.md, entries 15-17)::
@@ -95,6 +103,8 @@ BOUNDARY_CONTROL = 0
 STATIONARY = 2
 #: ``sign_k`` of a boundary arc of the deflection bound (``|phi| = sigma``, ``sat_k = 0``).
 DEFLECTION_ARC = 3
+#: ``sign_0`` of the free first stretch before a first contact (``y' = 0``, ``lam = 0``).
+FREE_START = 4
 
 
 @njit(cache=True)
@@ -105,12 +115,20 @@ def boundary_command(x, level, KP, KD, tau_max):
 
 @njit(cache=True)
 def simulate(times, signs, levels, c, steps, adjust, traj):
-    """Integrate the QA-joint model from rest by RK4 for a piecewise command.
+    """Integrate the QA-joint model from rest: :func:`simulate_from` with ``x0 = 0``."""
+    return simulate_from(np.zeros(5), times, signs, levels, c, steps, adjust, traj)
+
+
+@njit(cache=True)
+def simulate_from(x0, times, signs, levels, c, steps, adjust, traj):
+    """Integrate the QA-joint model from ``x0`` by RK4 for a piecewise command.
 
     Parameters
     ----------
+    x0 : ndarray, shape (5,)
+        State at ``times[0]`` [rad, rad/s].
     times : ndarray, shape (N + 1,)
-        Arc boundaries ``0 = t_0 <= t_1 <= ... <= t_N = tf`` [s].
+        Arc boundaries ``t_0 <= t_1 <= ... <= t_N = tf`` [s].
     signs : ndarray, shape (N,)
         Command on each arc as a fraction of ``umax`` (``u = signs[k] umax``).
     levels : ndarray, shape (N,)
@@ -137,9 +155,9 @@ def simulate(times, signs, levels, c, steps, adjust, traj):
     M, B, KP, KD, umax, tau_max, sig0 = c[0], c[1], c[2], c[3], c[4], c[5], c[6]
     smin, smax = c[7], c[8]
     decay0 = math.exp(-30.0 * sig0)
-    x = np.zeros(5)
+    x = x0.copy()
     for i in range(5):
-        traj[0, 1 + i] = 0.0
+        traj[0, 1 + i] = x[i]
     traj[0, 0] = times[0]
     traj[0, 6] = sig0
     traj[0, 7] = 0.0
@@ -236,6 +254,8 @@ def arc_control(y, sign, sat, c):
     if sign == 2.0:
         slope = y[5] if sat != 0.0 else y[5] + KD / B * y[7]
         return slope * umax * umax / eps
+    if sign == 4.0:
+        return 0.0
     return sign * umax
 
 
@@ -244,6 +264,10 @@ def qa_rhs(arc, t, y, p, c, out):
     M, B, KP, KD, umax, tau_max, sig = c[0], c[1], c[2], c[3], c[4], c[5], c[6]
     n_arcs = int(c[7])
     sign = c[N_HEAD + arc]
+    if sign == 4.0:
+        for i in range(10):
+            out[i] = 0.0
+        return 0
     sat = c[N_HEAD + n_arcs + arc]
     phi = y[1] - y[3]
     e1 = math.exp(15.0 * (phi - sig))
@@ -288,9 +312,16 @@ def qa_rhs(arc, t, y, p, c, out):
 
 @boundary_kernel
 def qa_boundary(times, ya, yb, p, c, out):
-    for i in range(5):
-        out[i] = ya[i]
-        out[5 + i] = yb[5 + i]
+    if c[N_HEAD] == 4.0:
+        for i in range(5):
+            out[i] = ya[5 + i]
+        out[5] = ya[3]
+        for i in range(3):
+            out[6 + i] = yb[5 + i]
+    else:
+        for i in range(5):
+            out[i] = ya[i]
+            out[5 + i] = yb[5 + i]
     out[9] = yb[9] - 1.0
     return 0
 

@@ -17,14 +17,13 @@ import pytest
 import shooting as sh
 from canonical_systems.parameters import resolve_parameters
 from canonical_systems.qa_joint import (
-    DEG, QAStructure, arc_command, canonical_rhs_numpy, hamiltonian_numpy, joint_stiffness,
-    joint_torque, simulate_command, solve_qa_case, stiffness_switching_function, stored_energy)
+    B_VS_A_TOL, DEG, QASolution, QAStructure, arc_command, canonical_rhs_numpy, hamiltonian_numpy,
+    joint_stiffness, joint_torque, simulate_command, solve_indirect, solve_qa_case,
+    stiffness_switching_function, stored_energy)
 from canonical_systems.qa_joint_kernels import (BOUNDARY_CONTROL, CONTACT_UPPER, SATURATION,
                                                 SWITCH)
 from canonical_systems.switching_time_optimization import optimize_switching_times, penalty
 
-#: (b) may fall below (a) by at most this [rad/s] (see the module docstring).
-B_VS_A_TOL = 1e-6
 
 
 @pytest.fixture(scope="module")
@@ -35,6 +34,14 @@ def params():
 @pytest.fixture(scope="module")
 def default_solution(params):
     return solve_qa_case(params)
+
+
+@pytest.fixture(scope="module")
+def touch_point_solution(default_solution, params):
+    """Method (b) on the bang-bang structure of method (a) (the touch-point extremal)."""
+    direct = default_solution.direct
+    result, structure, check = solve_indirect(params, direct.times, direct.signs)
+    return QASolution("H", dict(params), result, structure, direct, check)
 
 
 def test_joint_torque_and_stiffness_match_eq36_and_its_derivative():
@@ -200,8 +207,8 @@ def test_calibration_reproduces_the_headline_gain(default_solution, params):
     assert direct.objective / params["umax"] == pytest.approx(2.685, abs=0.01)
 
 
-def test_method_b_converges_on_the_structure_of_method_a(default_solution, params):
-    sol = default_solution
+def test_method_b_converges_on_the_structure_of_method_a(touch_point_solution, params):
+    sol = touch_point_solution
     result = sol.result
     # Newton converged; the only failed check is the maximisation of H before the contact
     assert result.residual_norm <= 1e-9
@@ -219,11 +226,12 @@ def test_method_b_converges_on_the_structure_of_method_a(default_solution, param
     np.testing.assert_allclose(sol.switching_times, sol.direct.switching_times, atol=1e-4)
 
 
-def test_touch_point_extremal_fails_the_maximum_principle_just_before_contact(default_solution):
+def test_touch_point_extremal_fails_the_maximum_principle_just_before_contact(
+        touch_point_solution):
     """Before the contact the lower kink of ``H(u)`` beats ``+umax``; the repaired
     structure (a boundary-control arc there) does not converge, so the solution
     is reported as not optimal."""
-    sol = default_solution
+    sol = touch_point_solution
     assert sol.result.status == sh.Status.STRUCTURE_VIOLATED
     assert not sol.result.success
     assert "does not maximise H" in sol.result.message
@@ -289,7 +297,8 @@ def test_simulation_is_fourth_order(params):
     assert errs[1] < errs[0] / 3
 
 
-def test_direct_transcription_beats_the_bang_bang_optimum(default_solution, params):
+def test_direct_transcription_beats_the_bang_bang_optimum(default_solution, touch_point_solution,
+                                                         params):
     """The optimum is not bang-bang: a piecewise-constant command on 90 intervals
     (SLSQP from method (a)) is feasible and faster than (a) and (b) by 3 %.
 
@@ -306,7 +315,9 @@ def test_direct_transcription_beats_the_bang_bang_optimum(default_solution, para
     assert direct.success, direct.message
     assert direct.violation < 1e-9
     assert direct.objective > default_solution.direct.objective + 0.09
-    assert direct.objective > default_solution.objective + 0.09
+    assert direct.objective > touch_point_solution.objective + 0.09
+    # ... and stays below the extremal with a free first stretch (a weak optimum, docs 3.5)
+    assert direct.objective < default_solution.objective - 0.01
     interior = np.abs(direct.command) < 0.9
     assert interior.sum() > 20      # a third of the command is off the bounds
     M, B, KP, KD, tau_max, sigma = (params[k] for k in ("M", "B", "KP", "KD", "tau_max",
@@ -349,7 +360,6 @@ def test_a_braking_boundary_control_arc_beats_striking_out_once(default_solution
     assert sim.final_speed > default_solution.direct.objective + 0.1
     on = (sim.t > BRAKING_TIMES[3] + 1e-9) & (sim.t <= BRAKING_TIMES[4])
     np.testing.assert_allclose(sim.tau_md[on], -params["tau_max"], rtol=1e-12)   # not clipped
-    from canonical_systems.qa_joint import solve_indirect
     result, structure, check = solve_indirect(params, BRAKING_TIMES, signs, levels=levels)
     assert result.status == sh.Status.STRUCTURE_VIOLATED and result.sol is not None
     assert result.residual_norm <= 1e-9
