@@ -70,6 +70,46 @@ def penalty(violation: float, kind: str = "exact") -> float:
     raise ValueError(f"penalty must be 'exact' or 'paper', got {kind!r}")
 
 
+def _grid_simulator(params: Mapping[str, Any], grid: npt.NDArray[np.float64], dt: float):
+    """Compiled RK4 from rest for a piecewise-constant command on the uniform ``grid``.
+
+    Returns ``simulate_grid(w)``: ``w`` (n,) the command ``u / umax`` per
+    interval, steps of at most ``dt`` [s] (the same number on every interval of
+    a uniform grid); the result is the kernel's trajectory buffer (rows
+    ``[t, x1..x5, sigma, tau_md]``), overwritten by the next call.
+    """
+    from .qa_joint import simulation_constants
+    from .qa_joint_kernels import simulate
+    n = grid.size - 1
+    constants = simulation_constants(params)
+    substeps = max(1, int(np.ceil((grid[-1] - grid[0]) / n / dt)))
+    steps = np.full(n, substeps, dtype=np.int64)
+    levels = np.zeros(n)
+    traj = np.empty((int(steps.sum()) + 1, 8))
+
+    def simulate_grid(w: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        simulate(grid, np.asarray(w, dtype=np.float64), levels, constants, steps, 0, traj)
+        return traj
+
+    return simulate_grid
+
+
+def _forward_jacobian(fun, w: npt.NDArray[np.float64], columns: npt.ArrayLike | None = None,
+                      step: float = FD_STEP) -> npt.NDArray[np.float64]:
+    """Forward differences of the vector function ``fun`` at ``w``: shape (m, len(columns)).
+
+    ``columns`` are the perturbed components (default: all), each by ``step``.
+    """
+    columns = np.arange(w.size) if columns is None else np.asarray(columns, dtype=int)
+    f0 = np.asarray(fun(w), dtype=float).copy()
+    jac = np.empty((f0.size, columns.size))
+    for k, j in enumerate(columns):
+        w1 = w.copy()
+        w1[j] += step
+        jac[:, k] = (np.asarray(fun(w1), dtype=float) - f0) / step
+    return jac
+
+
 @dataclass(frozen=True)
 class SwitchingTimeResult:
     """Outcome of the switching-time optimisation.
@@ -274,17 +314,11 @@ def optimize_command(params: Mapping[str, Any], n_intervals: int = 90, dt: float
     """
     from scipy.optimize import minimize
 
-    from .qa_joint import simulation_constants
-    from .qa_joint_kernels import simulate
     started = time.perf_counter()
     start = optimize_switching_times(params) if start is None else start
     tf, sigma = float(params["tf"]), float(params["sigma"])
     grid = np.linspace(0.0, tf, n_intervals + 1)
-    constants = simulation_constants(params)
-    substeps = int(np.ceil(tf / n_intervals / dt))
-    steps = np.full(n_intervals, substeps, dtype=np.int64)
-    levels = np.zeros(n_intervals)
-    traj = np.empty((n_intervals * substeps + 1, 8))
+    simulate_grid = _grid_simulator(params, grid, dt)
 
     best = [-np.inf, None]
 
@@ -296,13 +330,17 @@ def optimize_command(params: Mapping[str, Any], n_intervals: int = 90, dt: float
         (saturation kinks) SLSQP's line search can end on an infeasible iterate
         after having passed better feasible ones.
         """
-        simulate(grid, w, levels, constants, steps, 0, traj)
+        traj = simulate_grid(w)
         phi = traj[1:, 2] - traj[1:, 4]
         speed = float(traj[-1, 5]) - 0.5 * eps * tf * float(np.mean(w * w))
         margins = np.concatenate([sigma - phi, sigma + phi])
         if speed > best[0] and margins.min() >= -FEASIBLE_TOL and np.all(np.abs(w) <= 1.0):
             best[0], best[1] = speed, w.copy()
         return speed, margins
+
+    def stacked(w: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        speed, margins = run(w)
+        return np.concatenate(([speed], margins))
 
     # the start's piecewise-constant command, averaged over each interval
     values = np.asarray(start.command if isinstance(start, CommandResult) else start.signs,
@@ -318,16 +356,9 @@ def optimize_command(params: Mapping[str, Any], n_intervals: int = 90, dt: float
         """Forward differences of ``run``: gradient (n,) and margin Jacobian (2 n m, n)."""
         key = w.tobytes()
         if key not in cache:
-            f0, g0 = run(w)
-            grad, jac = np.empty(n_intervals), np.empty((g0.size, n_intervals))
-            for j in range(n_intervals):
-                w1 = w.copy()
-                w1[j] += FD_STEP
-                f1, g1 = run(w1)
-                grad[j] = (f1 - f0) / FD_STEP
-                jac[:, j] = (g1 - g0) / FD_STEP
+            jac = _forward_jacobian(stacked, w)
             cache.clear()
-            cache[key] = (grad, jac)
+            cache[key] = (jac[0], jac[1:])
         return cache[key]
 
     constraints = [{"type": "ineq", "fun": lambda w: run(w)[1],
@@ -349,3 +380,247 @@ def optimize_command(params: Mapping[str, Any], n_intervals: int = 90, dt: float
                          violation=sim.violation, iterations=iterations,
                          success=bool(run_.success), message=str(run_.message),
                          wall_time=time.perf_counter() - started)
+
+
+# ------------------------------------------------------- steering to the first contact
+
+#: The polish's Jacobian uses RK4 steps this many times ``check_dt``: close to
+#: the fine map across the saturation kinks (where RK4 drops to low order), at
+#: a tenth of the cost.
+POLISH_JACOBIAN_RATIO = 10.0
+#: Shift-invariant quantities compared by :func:`steer_to_contact`.
+STEERING_QUANTITIES = ("theta_d - theta", "phi", "thetadot", "qdot")
+#: Scale of the terminal residuals in the least-squares phase (``e = theta_d -
+#: theta`` is ~1e-2 of the other quantities: a 1e-5 rad error of it moves the
+#: PD torque by KP 1e-5 = 1 N m).
+STEERING_SCALE = np.array([1e2, 1e1, 1.0, 1.0])
+
+
+def invariant_state(x: npt.ArrayLike) -> npt.NDArray[np.float64]:
+    """``[theta_d - theta, theta - q, thetadot, qdot]`` of states ``x`` (5, ...) [rad, rad/s].
+
+    The quantities the model depends on: a common shift of the three angles
+    leaves the motion unchanged.
+    """
+    x = np.asarray(x, dtype=float)
+    return np.stack([x[0] - x[1], x[1] - x[3], x[2], x[4]])
+
+
+@dataclass(frozen=True)
+class SteeringResult:
+    """Outcome of :func:`steer_to_contact`.
+
+    Attributes
+    ----------
+    times : ndarray, shape (n + 1,)
+        Uniform grid of ``[0, t1]`` [s].
+    command : ndarray, shape (n,)
+        ``u / umax`` on each interval, in ``[-1, 1]``.
+    terminal_state : ndarray, shape (5,)
+        ``x(t1)`` of the re-simulation with step ``check_dt`` [rad, rad/s].
+    terminal_error : ndarray, shape (4,)
+        ``x(t1) - target`` in the quantities :data:`STEERING_QUANTITIES`
+        ``(theta_d - theta, phi, thetadot, qdot)`` [rad, rad, rad/s, rad/s].
+    max_excess : float
+        ``max(|phi| - sigma)`` [rad] over the RK4 steps (``check_dt``) before
+        ``t1`` (``t1`` itself excluded; ``<= FEASIBLE_TOL`` counts as feasible).
+    success : bool
+        ``max |terminal_error| <= tol`` and ``max_excess <= FEASIBLE_TOL``.
+    message : str
+        What each phase did.
+    wall_time : float
+        Seconds.
+    """
+
+    times: npt.NDArray[np.float64]
+    command: npt.NDArray[np.float64]
+    terminal_state: npt.NDArray[np.float64]
+    terminal_error: npt.NDArray[np.float64]
+    max_excess: float
+    success: bool
+    message: str
+    wall_time: float
+
+
+def _check_steering_input(params: Mapping[str, Any], t1: float, target_state: npt.ArrayLike,
+                          n_intervals: int, dt: float, check_dt: float,
+                          start: npt.ArrayLike | None, final_command: float | None
+                          ) -> tuple[float, npt.NDArray[np.float64], npt.NDArray[np.float64] | None]:
+    """Validate the arguments of :func:`steer_to_contact` (ValueError naming the field)."""
+    tf = float(params["tf"])
+    t1 = float(t1)
+    if not np.isfinite(t1) or not 0.0 < t1 < tf:
+        raise ValueError(f"t1 must be a finite time in (0, tf = {tf}) s, got {t1}")
+    target = np.asarray(target_state, dtype=float)
+    if target.shape != (5,):
+        raise ValueError(f"target_state must have shape (5,) (theta_d, theta, thetadot, q, "
+                         f"qdot), got shape {target.shape}")
+    if not np.all(np.isfinite(target)):
+        raise ValueError(f"target_state must be finite, got {target}")
+    if int(n_intervals) != n_intervals or n_intervals < 2:
+        raise ValueError(f"n_intervals must be an integer >= 2, got {n_intervals}")
+    for name, value in (("dt", dt), ("check_dt", check_dt)):
+        if not np.isfinite(value) or value <= 0.0:
+            raise ValueError(f"{name} must be a positive step [s], got {value}")
+    if final_command is not None and not (np.isfinite(final_command)
+                                          and abs(final_command) <= 1.0):
+        raise ValueError(f"final_command must be in [-1, 1] or None, got {final_command}")
+    if start is not None:
+        start = np.asarray(start, dtype=float)
+        if start.shape != (n_intervals,):
+            raise ValueError(f"start must have shape ({n_intervals},), got {start.shape}")
+        if not np.all(np.isfinite(start)) or np.any(np.abs(start) > 1.0):
+            raise ValueError("start must be finite and in [-1, 1]")
+    return t1, target, start
+
+
+def steer_to_contact(params: Mapping[str, Any], t1: float, target_state: npt.ArrayLike,
+                     n_intervals: int = 60, dt: float = 2e-4, check_dt: float = 1e-6,
+                     start: npt.ArrayLike | None = None, final_command: float | None = -1.0,
+                     tol: float = 1e-9, maxiter: int = 300, polish_iterations: int = 10
+                     ) -> SteeringResult:
+    """A piecewise-constant command that steers the joint from rest to a contact state at ``t1``.
+
+    The certificate for an extremal whose adjoints vanish before its first
+    contact at ``t1``: any admissible command that brings the joint from rest
+    to the contact state ``x(t1)`` within the bound completes it to a motion of
+    the same cost.  Unknowns ``w_j = u_j / umax in [-1, 1]`` on a uniform grid
+    of ``[0, t1]``; the model is the compiled RK4
+    (:func:`.qa_joint_kernels.simulate`, as :func:`optimize_command`).
+
+    1. Least squares (trust-region reflective, bounds ``[-1, 1]``) of the four
+       terminal residuals in :data:`STEERING_QUANTITIES` (scaled by
+       :data:`STEERING_SCALE`), RK4 step ``dt``, from ``start``.
+    2. Only if that violates the bound: SLSQP, ``min |w - w_1|^2`` subject to
+       the four residuals ``= 0`` and ``sigma -+ phi >= 0`` after every RK4
+       step before ``t1``.
+    3. Polish on the fine step ``check_dt``: chord-Newton steps of minimal norm
+       on the four residuals in the components off the bounds ``+-1``
+       (Jacobian of step ``POLISH_JACOBIAN_RATIO check_dt``, refreshed when a
+       step does not reduce the error), until ``max |error| <= tol / 10``.
+
+    Gradients by forward differences (``FD_STEP``).  The bound right before
+    ``t1`` needs ``phi'' <= 0`` there, i.e. a PD torque below
+    ``tau_J(sigma) (1 + B/M)``: at the defaults' contact state
+    (``KP (theta_d - theta) = 409 N m``) only a command ``u <= -0.69 umax``
+    gives that, hence ``final_command = -1`` by default (the extremal's
+    command after ``t1``), and a grid fine enough (``t1 / n <~ 7 ms``) that
+    the last interval does not reach back to a deflection peak.
+
+    Parameters
+    ----------
+    params : mapping
+        Validated case-H parameters (fixed preset ``sigma``).
+    t1 : float
+        Contact time [s], ``0 < t1 < tf``.
+    target_state : array_like, shape (5,)
+        ``x(t1) = [theta_d, theta, thetadot, q, qdot]`` [rad, rad/s]; only
+        :func:`invariant_state` of it is used (up to a common shift of the
+        three angles).
+    n_intervals : int
+        Intervals of the command grid on ``[0, t1]``.
+    dt : float
+        Largest RK4 step of phases 1-2 [s].
+    check_dt : float
+        Largest RK4 step of the polish and of the final re-simulation [s].
+    start : array_like, shape (n_intervals,), optional
+        First ``w`` (default: ``-1`` on the first half, ``+1`` after it,
+        ``final_command`` on the last interval: striking out, then the throw).
+    final_command : float or None
+        ``w`` held on the last interval (None: free).
+    tol : float
+        Terminal tolerance of the polish, every component [rad, rad/s].
+    maxiter : int
+        Iteration limits of phases 1 (function evaluations) and 2.
+    polish_iterations : int
+        Chord-Newton steps at most.
+
+    Returns
+    -------
+    SteeringResult
+
+    Raises
+    ------
+    ValueError
+        Bad ``t1``, ``target_state``, ``n_intervals``, ``dt``, ``check_dt``,
+        ``start`` or ``final_command`` (the message names the field).
+    """
+    from scipy.optimize import least_squares
+
+    started = time.perf_counter()
+    t1, target, start = _check_steering_input(params, t1, target_state, n_intervals, dt,
+                                              check_dt, start, final_command)
+    goal = invariant_state(target)
+    sigma = float(params["sigma"])
+    grid = np.linspace(0.0, t1, n_intervals + 1)
+    coarse, fine = _grid_simulator(params, grid, dt), _grid_simulator(params, grid, check_dt)
+    free = n_intervals - (final_command is not None)
+
+    def full(v: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+        return v if final_command is None else np.append(v, final_command)
+
+    def residual(v: npt.NDArray[np.float64], simulate_grid=coarse) -> npt.NDArray[np.float64]:
+        return invariant_state(simulate_grid(full(v))[-1, 1:6]) - goal
+
+    def margins(v: npt.NDArray[np.float64], simulate_grid=coarse) -> npt.NDArray[np.float64]:
+        """``sigma -+ phi`` after every RK4 step before ``t1``, shape (2 (N - 1),)."""
+        traj = simulate_grid(full(v))
+        phi = traj[1:-1, 2] - traj[1:-1, 4]
+        return np.concatenate([sigma - phi, sigma + phi])
+
+    if start is None:
+        start = np.where(np.arange(n_intervals) < n_intervals // 2, -1.0, 1.0)
+        if final_command is not None:
+            start[-1] = final_command
+    # trf needs a strictly interior start
+    v = np.clip(start[:free], -1.0 + 1e-6, 1.0 - 1e-6)
+    scaled = lambda v: STEERING_SCALE * residual(v)  # noqa: E731
+    fit = least_squares(scaled, v, jac=lambda v: _forward_jacobian(scaled, v),
+                        bounds=(-1.0, 1.0), xtol=1e-15, ftol=1e-15, gtol=1e-15,
+                        max_nfev=maxiter)
+    v = np.clip(fit.x, -1.0, 1.0)
+    notes = [f"least squares: {fit.nfev} evaluations, max |error| "
+             f"{np.abs(residual(v)).max():.1e} (step {dt:g})"]
+    if -margins(v).min() > FEASIBLE_TOL:
+        v1 = v.copy()
+        run = minimize(lambda v: 0.5 * float(np.sum((v - v1) ** 2)), v, jac=lambda v: v - v1,
+                       method="SLSQP", bounds=[(-1.0, 1.0)] * free,
+                       constraints=[{"type": "eq", "fun": scaled,
+                                     "jac": lambda v: _forward_jacobian(scaled, v)},
+                                    {"type": "ineq", "fun": margins,
+                                     "jac": lambda v: _forward_jacobian(margins, v)}],
+                       options={"maxiter": maxiter, "ftol": 1e-14})
+        v = np.clip(run.x, -1.0, 1.0)
+        notes.append(f"SLSQP (bound violated by {-margins(v1).min():.1e} rad): {run.message}")
+    # polish on the fine step: chord Newton, minimal-norm steps in the interior components
+    middle = _grid_simulator(params, grid, POLISH_JACOBIAN_RATIO * check_dt)
+    error = residual(v, fine)
+    steps, refreshed = 0, True
+    while np.abs(error).max() > 0.1 * tol and steps < polish_iterations:
+        if refreshed:
+            active = np.flatnonzero(np.abs(v) < 1.0 - 1e-12)
+            if active.size < 4:
+                break
+            jac = _forward_jacobian(lambda v: residual(v, middle), v, columns=active)
+        v_new = v.copy()
+        v_new[active] -= np.linalg.lstsq(jac, error, rcond=None)[0]
+        v_new = np.clip(v_new, -1.0, 1.0)
+        error_new = residual(v_new, fine)
+        steps += 1
+        if np.abs(error_new).max() < np.abs(error).max():
+            v, error, refreshed = v_new, error_new, False
+        elif refreshed:
+            break  # no progress with a fresh Jacobian
+        else:
+            refreshed = True
+    notes.append(f"polish: {steps} chord-Newton steps, max |error| {np.abs(error).max():.1e} "
+                 f"(step {check_dt:g})")
+    w = full(v)
+    traj = fine(w)
+    state = traj[-1, 1:6].copy()
+    error = invariant_state(state) - goal
+    excess = float(np.max(np.abs(traj[:-1, 2] - traj[:-1, 4])) - sigma)
+    success = bool(np.abs(error).max() <= tol and excess <= FEASIBLE_TOL)
+    return SteeringResult(times=grid, command=w, terminal_state=state, terminal_error=error,
+                          max_excess=excess, success=success, message="; ".join(notes),
+                          wall_time=time.perf_counter() - started)
