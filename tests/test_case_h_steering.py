@@ -168,3 +168,13 @@ def test_bad_target_raises(params, bad):
 def test_bad_start_raises(params, target):
     with pytest.raises(ValueError, match="start"):
         steer_to_contact(params, T1, target, start=np.zeros(3))
+
+
+def test_an_unconverged_steering_is_reported_as_failed(params, target):
+    # phase 1 cut to 10 evaluations on a grid too coarse for the bound (40 intervals)
+    result = steer_to_contact(params, T1, target, n_intervals=40, maxiter=10)
+    assert not result.success
+    sim = simulate_command(params, result.times, result.command, dt=1e-6, adjust=False)
+    error = invariant_state(sim.x[:, -1]) - invariant_state(target)
+    assert np.allclose(error, result.terminal_error, rtol=0, atol=1e-13)
+    assert np.abs(error).max() > TERMINAL_TOL or result.max_excess > FEASIBLE_TOL
