@@ -1135,7 +1135,20 @@ def solve_qa_case(params: Mapping[str, Any], direct=None) -> QASolution:
                                          f"{outcome}.")
         return QASolution("H", dict(params), result, structure, direct, check,
                           wall_time=time.perf_counter() - started)
+    from .switching_time_optimization import steer_to_contact
+    steering = steer_to_contact(params, free.contact_time, free.contact_state)
     changes = [first, f"free first stretch until the first contact at "
                       f"{free.contact_time:.9g} s (adjoints zero before it)"] + free.repairs
-    return QASolution("H", dict(params), free.result, free.structure, direct, free.check,
-                      wall_time=time.perf_counter() - started, structure_changes=changes)
+    result = free.result
+    if steering.success:
+        result = replace(result, message=f"{result.message} Steering from rest to the contact "
+                                         f"state: {steering.message}")
+    else:
+        result = replace(result, status=sh.Status.STRUCTURE_VIOLATED,
+                         message=f"STRUCTURE_VIOLATED: no admissible command reaches the "
+                                 f"contact state of the extremal ({free.contact_time:.9g} s, "
+                                 f"{speed:.9g} rad/s): {steering.message}. "
+                                 f"{sh.STATUS_MESSAGES[sh.Status.STRUCTURE_VIOLATED]}")
+    return QASolution("H", dict(params), result, free.structure, direct, free.check,
+                      wall_time=time.perf_counter() - started, steering=steering,
+                      structure_changes=changes)

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from finite_differences import central_gradient
 
 import shooting as sh
 from canonical_systems.parameters import resolve_parameters
@@ -124,14 +125,6 @@ def test_boundary_control_adjoints_are_minus_dL_dx(params, level):
     def c(x, u):
         return KD * (u - x[2]) + KP * (x[0] - x[1]) - level * tau_max
 
-    def grad(fun, x, step=1e-6):
-        g = np.empty(x.size)
-        for i in range(x.size):
-            e = np.zeros(x.size)
-            e[i] = step * max(1.0, abs(x[i]))
-            g[i] = (fun(x + e) - fun(x - e)) / (2 * e[i])
-        return g
-
     for _ in range(5):
         y = np.concatenate([rng.normal(scale=[0.3, 0.3, 2.0, 0.3, 2.0]), rng.normal(size=5)])
         y[3] = y[1] - rng.uniform(-0.15, 0.15)
@@ -141,16 +134,16 @@ def test_boundary_control_adjoints_are_minus_dL_dx(params, level):
         rhs = canonical_rhs_numpy(y, BOUNDARY_CONTROL, level, params)
         scale = np.max(np.abs(rhs)) + 1.0
         np.testing.assert_allclose(rhs[:5], f_sat(x, u), rtol=1e-14, atol=1e-12)
-        reduced = grad(lambda v: hamiltonian_numpy(
+        reduced = central_gradient(lambda v: hamiltonian_numpy(
             np.concatenate([v, lam]), float(arc_command(np.concatenate([v, lam])[:, None],
                                                          BOUNDARY_CONTROL, level, params)[0]),
             params), x)
         np.testing.assert_allclose(rhs[5:], -reduced, atol=1e-6 * scale)
-        dc = grad(lambda v: c(v, u), x)
+        dc = central_gradient(lambda v: c(v, u), x)
         eta_unsat = -(lam[0] + KD * lam[2] / B) / KD
-        unsat = grad(lambda v: lam @ f_unsat(v, u), x) + eta_unsat * dc
+        unsat = central_gradient(lambda v: lam @ f_unsat(v, u), x) + eta_unsat * dc
         eta_sat = -lam[0] / KD
-        sat = grad(lambda v: lam @ f_sat(v, u), x) + eta_sat * dc
+        sat = central_gradient(lambda v: lam @ f_sat(v, u), x) + eta_sat * dc
         np.testing.assert_allclose(rhs[5:], -unsat, atol=1e-6 * scale)
         np.testing.assert_allclose(rhs[5:], -sat, atol=1e-6 * scale)
 

@@ -17,7 +17,8 @@ from scipy.integrate import solve_ivp
 from canonical_systems.parameters import resolve_parameters
 from canonical_systems.qa_free_start import WORTH_TOL, contact_state
 from canonical_systems.qa_joint import (QAStructure, arc_command, canonical_rhs_numpy,
-                                        hamiltonian_numpy, joint_torque, solve_qa_case)
+                                        hamiltonian_numpy, joint_torque, simulate_command,
+                                        solve_qa_case)
 from canonical_systems.qa_joint_kernels import (CONTACT_UPPER, FREE_START, N_HEAD,
                                                 qa_boundary, qa_rhs)
 
@@ -152,3 +153,25 @@ def test_the_remaining_gap_is_where_sigma_u_dips_below_zero_after_the_saturation
     assert np.all(command_coefficient(y, params) > 0.0)
     h = [hamiltonian_numpy(y[:, j], params["umax"], params) for j in range(20)]
     assert np.ptp(h) < 1e-9
+
+
+def test_the_whole_motion_from_rest_reproduces_the_extremal(solution, params):
+    """Steering to the contact state, then the extremal's command: one motion from rest.
+
+    Simulated by RK4 at 1e-6 s: ``qdot(tf)`` within 1e-6 rad/s of the
+    extremal (the steering meets the contact state to 1e-9, the RK4 error
+    where the torque saturates inside a step is 2e-8: tests of
+    ``steer_to_contact``), the bound held before and after the contact.
+    """
+    steering, structure, result = solution.steering, solution.structure, solution.result
+    assert steering is not None and steering.success, steering.message
+    assert steering.times[-1] == pytest.approx(result.times[1], abs=1e-15)
+    times = np.concatenate([steering.times, result.times[2:]])
+    signs = np.concatenate([steering.command, structure.signs[1:]])
+    sim = simulate_command(params, times, signs, dt=1e-6, adjust=False)
+    assert sim.final_speed == pytest.approx(solution.objective, abs=1e-6)
+    assert sim.violation < 1e-8
+    trajectory = solution.trajectory(501)
+    assert np.all(np.isfinite(trajectory["theta"])) and np.all(np.isfinite(trajectory["u"]))
+    assert np.max(np.abs(np.diff(trajectory["q"]))) < 1e-2     # continuous at the contact
+    assert trajectory["qdot"][-1] == pytest.approx(solution.objective, rel=1e-9)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from finite_differences import central_gradient
 
 from canonical_systems.parameters import resolve_parameters
 from canonical_systems.qa_joint import (arc_command, canonical_rhs_numpy, hamiltonian_numpy,
@@ -53,15 +54,6 @@ def _state(params, rng, u_of_y, mode):
     return y
 
 
-def _grad(function, y, step=1e-6):
-    out = np.empty(y.size)
-    for i in range(y.size):
-        e = np.zeros(y.size)
-        e[i] = step * max(1.0, abs(y[i]))
-        out[i] = (function(y + e) - function(y - e)) / (2 * e[i])
-    return out
-
-
 @pytest.mark.parametrize("sign,sat", [(1, 0), (-1, 0), (1, 1), (-1, -1), (STATIONARY, 0),
                                       (STATIONARY, 1), (STATIONARY, -1)])
 def test_bang_and_stationary_rhs_are_the_gradients_of_H_eps(params, sign, sat):
@@ -72,7 +64,7 @@ def test_bang_and_stationary_rhs_are_the_gradients_of_H_eps(params, sign, sat):
                                                             EPS)[0]), sat)
         u = float(arc_command(y[:, None], sign, sat, params, EPS)[0])
         f = canonical_rhs_numpy(y, sign, sat, params, eps=EPS)
-        grad = _grad(lambda v: hamiltonian_numpy(v, u, params, eps=EPS), y)
+        grad = central_gradient(lambda v: hamiltonian_numpy(v, u, params, eps=EPS), y)
         scale = np.max(np.abs(f)) + 1.0
         np.testing.assert_allclose(f[5:], -grad[:5], atol=1e-6 * scale)
         np.testing.assert_allclose(f[:5], grad[5:], atol=1e-6 * scale)
@@ -98,7 +90,7 @@ def test_boundary_control_rhs_is_minus_the_total_derivative_of_H_eps(params, lev
             u = float(arc_command(v[:, None], BOUNDARY_CONTROL, level, params)[0])
             return hamiltonian_numpy(v, u, smooth, eps=EPS)
 
-        grad = _grad(reduced, y)
+        grad = central_gradient(reduced, y)
         scale = np.max(np.abs(f)) + 1.0
         np.testing.assert_allclose(f[5:], -grad[:5], atol=1e-6 * scale)
         np.testing.assert_allclose(f[:5], grad[5:], atol=1e-6 * scale)
@@ -121,7 +113,7 @@ def test_deflection_arc_rhs_is_minus_dL_dx_and_keeps_S_second_derivative_zero(pa
         assert abs(s2(y, u)) < 1e-9 * (abs(KP * (y[0] - y[1])) + 1.0)
         eta = (y[5] + KD / B * y[7] - EPS * u / params["umax"] ** 2) / (KD / B)
         f = canonical_rhs_numpy(y, DEFLECTION_ARC, 0, params, eps=EPS)
-        grad = _grad(lambda v: hamiltonian_numpy(v, u, params, eps=EPS) - eta * s2(v[:5], u), y)
+        grad = central_gradient(lambda v: hamiltonian_numpy(v, u, params, eps=EPS) - eta * s2(v[:5], u), y)
         scale = np.max(np.abs(f)) + 1.0
         np.testing.assert_allclose(f[5:], -grad[:5], atol=1e-6 * scale)
         np.testing.assert_allclose(f[:5], grad[5:], atol=1e-6 * scale)
