@@ -3,7 +3,7 @@
 Accuracy budget.  The extremal converges to a shooting residual 1e-9 with
 DOPRI5 at rtol 1e-10, so its ``qdot(tf)`` is accurate to about 1e-9 rad/s;
 re-simulating its command from its contact state with DOP853 at rtol 1e-12
-(exact saturation, one run per arc) reproduces it to 1e-8 (measured 2e-10),
+(exact saturation, one run per arc) reproduces it to 1e-8 (measured 4.5e-12),
 the tolerance below.  The gain over method (a) (0.121 rad/s) and over the
 direct transcription (0.0166 rad/s at 90 intervals) is 1e6 times that.
 """
