@@ -362,7 +362,9 @@ def structure_from_simulation(params: Mapping[str, Any], times: npt.ArrayLike,
     levels = np.zeros(len(signs), dtype=int) if levels is None else np.asarray(levels, dtype=int)
     signs = np.where(levels != 0, BOUNDARY_CONTROL, np.asarray(signs, dtype=int))
     keep = np.diff(times) > 1e-12
-    times = np.concatenate([times[:-1][keep], [times[-1]]])
+    starts = times[:-1][keep]
+    starts[0] = times[0]        # a dropped first arc must not move the start
+    times = np.concatenate([starts, [times[-1]]])
     signs, levels = signs[keep], levels[keep]
     merged_t, merged_s, merged_l = [times[0]], [signs[0]], [levels[0]]
     for t, s, level in zip(times[1:-1], signs[1:], levels[1:]):

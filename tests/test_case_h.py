@@ -361,3 +361,13 @@ def test_a_braking_boundary_control_arc_beats_striking_out_once(default_solution
     assert float(result.sol(params["tf"])[4]) == pytest.approx(3.1549335, abs=1e-6)
     assert check.hamiltonian_spread < 1e-9 and check.max_violation < 1e-8
     assert check.worst_h_gap > 1e-2 and check.min_eta < -1e-2
+
+
+def test_a_zero_length_first_arc_does_not_move_the_start(params):
+    """Method (a) may return ``t1 = 0`` up to rounding (seen at sigma = 13 deg): the
+    structure read off its command must still start at ``t = 0``."""
+    from canonical_systems.qa_joint import structure_from_simulation
+    structure, bounds = structure_from_simulation(params, [0.0, 2.78e-16, 0.2, 0.45],
+                                                  [1, -1, 1])
+    assert bounds[0] == 0.0 and structure.signs[0] == -1
+    assert np.all(np.diff(bounds) > 0)
