@@ -18,6 +18,12 @@ motion after the contact, solves the MPBVP, checks the maximum principle on
 every arc after ``t1`` and repairs the structure where it fails.  That the
 contact state is reachable from rest within the bound is a separate
 certificate (:func:`canonical_systems.switching_time_optimization.steer_to_contact`).
+
+:func:`continue_free_start` follows the extremal along the motor speed
+``umax`` (docs/qa_joint.md, 3.8): every step is warm-started from the previous
+extremal, and where the extremal fails the check the structure is changed
+(saturation junctions re-read from the simulated command, arcs inserted where
+another command maximises ``H``) and reported.
 """
 
 from __future__ import annotations
@@ -33,10 +39,10 @@ from scipy.optimize import minimize
 import shooting as sh
 
 from .parameters import validate_parameters
-from .qa_joint import (ADJOINT_NAMES, STATE_NAMES, MaximumPrincipleCheck, QAStructure,
-                       adjoint_guess, check_maximum_principle, pack_constants,
-                       repair_structure, shooting_method, simulate_command,
-                       structure_from_simulation)
+from .qa_joint import (ADJOINT_NAMES, BOUNDARY_CONTROL, DEG, STATE_NAMES,
+                       MaximumPrincipleCheck, QAStructure, adjoint_guess,
+                       check_maximum_principle, pack_constants, repair_structure,
+                       shooting_method, simulate_command, structure_from_simulation)
 from .qa_joint_kernels import (CONTACT_LOWER, CONTACT_UPPER, FREE_START, qa_boundary,
                                qa_interior, qa_rhs)
 from .switching_time_optimization import penalty
@@ -57,6 +63,19 @@ MAX_REPAIRS = 3
 #: ``worth_tol``): 3e-6 of ``qdot(tf)``, ten times below the gap between
 #: methods (a) and (b) on the same structure and 1e4 below the gain over (a).
 WORTH_TOL = 1e-5
+#: Continuation in ``umax`` (:func:`continue_free_start`): first and largest
+#: step, step at which it gives up [rad/s]; growth after an accepted step.
+FIRST_STEP, MAX_STEP, MIN_STEP = 5.0 * DEG, 10.0 * DEG, 0.05 * DEG
+STEP_GROWTH = 1.5
+#: Newton solves per continuation step (the structure as it was, then the
+#: structure changes of :func:`_structure_changes`).
+MAX_STEP_SOLVES = 8
+#: RK4 step of the re-read torque modes [s]: the short arcs met (26 us) need it.
+RESIMULATION_DT = 1e-6
+#: Samples of the check along a continuation (:func:`.qa_joint.check_maximum_principle`):
+#: the default 3001 (at least 8 per arc) missed, at 74.69 deg/s, a 25 us
+#: excursion of a 1 ms arc out of its torque mode that 30001 find.
+CONTINUATION_CHECK_POINTS = 30001
 
 
 @dataclass(frozen=True)
@@ -84,8 +103,25 @@ class ContactStart:
     evaluations: int
 
 
+class _ContactAccess:
+    """``contact_time`` and ``contact_state`` of an extremal ``self.result`` with a free
+    first stretch."""
+
+    result: sh.SolveResult
+
+    @property
+    def contact_time(self) -> float:
+        """``t1`` [s]."""
+        return float(self.result.times[1])
+
+    @property
+    def contact_state(self) -> npt.NDArray[np.float64]:
+        """``x(t1)``, shape (5,)."""
+        return self.result.node_values[0, :5].copy()
+
+
 @dataclass(frozen=True)
-class FreeStartSolution:
+class FreeStartSolution(_ContactAccess):
     """Outcome of :func:`solve_free_start`.
 
     Attributes
@@ -109,16 +145,6 @@ class FreeStartSolution:
     start: ContactStart
     repairs: list[str]
     wall_time: float
-
-    @property
-    def contact_time(self) -> float:
-        """``t1`` [s]."""
-        return float(self.result.times[1])
-
-    @property
-    def contact_state(self) -> npt.NDArray[np.float64]:
-        """``x(t1)``, shape (5,)."""
-        return self.result.node_values[0, :5].copy()
 
 
 def contact_state(sigma: float, error: float, speed: float) -> npt.NDArray[np.float64]:
@@ -181,6 +207,19 @@ def _method(params: Mapping[str, Any], times: npt.ArrayLike) -> sh.MultipleShoot
     base = shooting_method(params, times)
     return sh.MultipleShooting(nodes=(1,) + tuple(base.nodes[1:]), integrator=base.integrator,
                                newton=base.newton)
+
+
+def _solve_from(params: Mapping[str, Any], structure: QAStructure, times: npt.ArrayLike,
+                previous: sh.SolveResult, n_points: int = 3001
+                ) -> tuple[sh.SolveResult, MaximumPrincipleCheck | None]:
+    """Newton on ``structure`` from the dense solution and multipliers of ``previous``;
+    the check (``worth_tol=WORTH_TOL``, ``n_points`` samples) if it converged."""
+    problem = _problem(params, structure, times, lambda t, arc: previous.sol(t),
+                       previous.parameters)
+    result = sh.solve(problem, _method(params, times))
+    check = (check_maximum_principle(params, structure, result, n_points=n_points,
+                                     worth_tol=WORTH_TOL) if result.success else None)
+    return result, check
 
 
 def first_problem(params: Mapping[str, Any], start: ContactStart
@@ -253,16 +292,12 @@ def solve_free_start(params: Mapping[str, Any], start: ContactStart | None = Non
         if repaired is None:
             break
         new_structure, bounds = repaired
-        previous = result
-        trial = sh.solve(_problem(params, new_structure, bounds,
-                                  lambda t, arc: previous.sol(t), previous.parameters),
-                         _method(params, bounds))
+        trial, trial_check = _solve_from(params, new_structure, bounds, result)
         repairs.append(f"{[(round(g[0], 6), round(g[1], 6)) for g in check.gaps]} -> "
                        f"{new_structure.signs}: {trial.status.name}")
         if not trial.success:
             break
-        structure, result = new_structure, trial
-        check = check_maximum_principle(params, structure, result, worth_tol=WORTH_TOL)
+        structure, result, check = new_structure, trial, trial_check
     if check is not None and check.ok:
         result = replace(result, message=f"{result.message} Extremal with a free first stretch "
                                          f"until the contact at {result.times[1]:.9g} s; "
@@ -275,3 +310,227 @@ def solve_free_start(params: Mapping[str, Any], start: ContactStart | None = Non
                                  f"{sh.STATUS_MESSAGES[sh.Status.STRUCTURE_VIOLATED]}")
     return FreeStartSolution(result, structure, check, start, repairs,
                              time.perf_counter() - started)
+
+
+# ------------------------------------------------------- continuation in umax
+
+@dataclass(frozen=True)
+class ContinuationPoint(_ContactAccess):
+    """One accepted step of :func:`continue_free_start`.
+
+    Attributes
+    ----------
+    umax : float
+        Motor speed [rad/s].
+    result : shooting.SolveResult
+        The extremal (passes the check).
+    structure : QAStructure
+    check : MaximumPrincipleCheck
+    change : str
+        How the structure changed in this step (empty when it did not).
+    """
+
+    umax: float
+    result: sh.SolveResult
+    structure: QAStructure
+    check: MaximumPrincipleCheck
+    change: str = ""
+
+    @property
+    def objective(self) -> float:
+        """``qdot(tf)`` [rad/s]."""
+        return float(self.result.sol(self.result.final_time)[4])
+
+
+@dataclass(frozen=True)
+class FreeStartContinuation:
+    """Outcome of :func:`continue_free_start`.
+
+    Attributes
+    ----------
+    points : list of ContinuationPoint
+        Every accepted step, increasing ``umax`` (the first is the start).
+    reached : list of ContinuationPoint
+        The points at the requested speeds that were reached, in order.
+    stop_reason : str
+        Empty when the last requested speed was reached, else why the
+        continuation stopped (the step fell below ``MIN_STEP``) with what the
+        last rejected step tried.
+    rejected : list of str
+        Every rejected step: speed and the outcome of each Newton solve.
+    wall_time : float
+        Seconds.
+    """
+
+    points: list[ContinuationPoint]
+    reached: list[ContinuationPoint]
+    stop_reason: str
+    rejected: list[str]
+    wall_time: float
+
+    @property
+    def structure_changes(self) -> list[str]:
+        """``"<umax> deg/s: <change>"`` for every step that changed the structure."""
+        return [f"{point.umax / DEG:.4g} deg/s: {point.change}" for point in self.points
+                if point.change]
+
+
+def describe_arcs(structure: QAStructure) -> str:
+    """``sign/sat`` of the arcs after the free stretch, e.g. ``-1/0, b/-1, +1/+1``
+    (``b``: boundary-control arc)."""
+    def signed(value: int) -> str:
+        return f"{value:+d}" if value else "0"
+
+    return ", ".join(f"{'b' if sign == BOUNDARY_CONTROL else signed(sign)}/{signed(sat)}"
+                     for sign, sat in zip(structure.signs[1:], structure.sats[1:]))
+
+
+def _resimulated_structure(params: Mapping[str, Any], structure: QAStructure,
+                           result: sh.SolveResult
+                           ) -> tuple[QAStructure, npt.NDArray[np.float64]]:
+    """The structure of ``result``'s command re-read from a simulation at ``params``.
+
+    The bang arcs and the boundary-control levels after the contact, simulated
+    from the contact state (:func:`.qa_joint.structure_from_simulation`): the
+    torque modes, hence the saturation junctions, are those of the motion at
+    the new speed.
+    """
+    signs = structure.signs[1:]
+    levels = [sat if sign == BOUNDARY_CONTROL else 0
+              for sign, sat in zip(signs, structure.sats[1:])]
+    post, bounds = structure_from_simulation(params, result.times[1:], signs, dt=RESIMULATION_DT,
+                                             levels=levels, x0=result.node_values[0, :5])
+    return (QAStructure((FREE_START,) + post.signs, (0,) + post.sats,
+                        (structure.kinds[0],) + post.kinds),
+            np.concatenate([[0.0], bounds]))
+
+
+def _structure_changes(params: Mapping[str, Any], structure: QAStructure,
+                       result: sh.SolveResult, check: MaximumPrincipleCheck | None
+                       ) -> list[tuple[str, QAStructure, npt.NDArray[np.float64]]]:
+    """Structures to try after Newton on ``structure`` gave ``result`` (failing the check).
+
+    The structure re-read from a simulation of the command (modes changed:
+    saturation junctions inserted or removed), then with a converged
+    ``result`` the repairs of :func:`.qa_joint.repair_structure` of all its
+    gaps and of each gap alone (the gap that a repair cannot remove, e.g. the
+    tolerated dip of ``sigma_u`` after a saturation, docs 3.6, must not block
+    the one it can).
+    """
+    changes = [("torque modes re-read", *_resimulated_structure(params, structure, result))]
+    if check is not None:
+        subsets = [check.gaps] + ([[gap] for gap in check.gaps] if len(check.gaps) > 1 else [])
+        for gaps in subsets:
+            repaired = repair_structure(structure, result.times, gaps)
+            if repaired is not None:
+                where = ", ".join(f"[{gap[0]:.6f}, {gap[1]:.6f}] s" for gap in gaps)
+                changes.append((f"repaired on {where}", *repaired))
+    return changes
+
+
+def _continuation_step(params: Mapping[str, Any], structure: QAStructure,
+                       previous: sh.SolveResult
+                       ) -> tuple[ContinuationPoint | None, list[str]]:
+    """One step to ``params["umax"]`` from the ``previous`` extremal.
+
+    Newton on the previous structure from the previous dense solution; while
+    the outcome fails (no convergence or the check), the structure changes of
+    :func:`_structure_changes` of each failed solve are tried in turn (each
+    structure once, at most ``MAX_STEP_SOLVES`` solves; a change that alters
+    the number of contacts is not tried), Newton from the failed solve when it
+    converged, else from ``previous``.
+    """
+    # (change, structure to solve, its arc boundaries, guess, structure of the guess)
+    queue = [("", structure, previous.times, previous, structure)]
+    tried: set[QAStructure] = set()
+    log: list[str] = []
+    while queue and len(log) < MAX_STEP_SOLVES:
+        change, trial_structure, times, guess, guess_structure = queue.pop(0)
+        if trial_structure in tried or trial_structure.n_contacts != structure.n_contacts:
+            continue
+        tried.add(trial_structure)
+        result, check = _solve_from(params, trial_structure, times, guess,
+                                    CONTINUATION_CHECK_POINTS)
+        outcome = (result.status.name if check is None else
+                   "passes" if check.ok else f"fails the check: {check.message}")
+        log.append(f"{change or 'same structure'} ({describe_arcs(trial_structure)}): {outcome}")
+        if check is not None and check.ok:
+            if change:
+                change = f"{change} -> {describe_arcs(trial_structure)}"
+            return ContinuationPoint(float(params["umax"]), result, trial_structure, check,
+                                     change), log
+        if result.success:
+            guess, guess_structure = result, trial_structure
+        queue.extend((f"{change}; {name}" if change else name, new, bounds, guess,
+                      guess_structure)
+                     for name, new, bounds in _structure_changes(params, guess_structure, guess,
+                                                                 check))
+    return None, log
+
+
+def continue_free_start(params: Mapping[str, Any], speeds: npt.ArrayLike,
+                        start: FreeStartSolution | ContinuationPoint | None = None,
+                        first_step: float = FIRST_STEP,
+                        max_step: float = MAX_STEP, min_step: float = MIN_STEP
+                        ) -> FreeStartContinuation:
+    """Natural continuation of the free-first-stretch extremal along ``umax``.
+
+    Parameters
+    ----------
+    params : mapping
+        Case-H parameters (fixed preset); ``params["umax"]`` is the start.
+    speeds : array_like, shape (m,)
+        Motor speeds to reach [rad/s], increasing, above ``params["umax"]``;
+        the steps never pass one of them.
+    start : FreeStartSolution or ContinuationPoint, optional
+        The extremal at ``params["umax"]`` (default :func:`solve_free_start`;
+        a point of an earlier continuation resumes it); it must pass the check.
+    first_step, max_step, min_step : float
+        Step control in ``umax`` [rad/s]: a rejected step is halved, an
+        accepted one grows by ``STEP_GROWTH`` up to ``max_step``; the
+        continuation stops when a step below ``min_step`` is rejected.
+
+    Returns
+    -------
+    FreeStartContinuation
+        Every accepted point passes :func:`.qa_joint.check_maximum_principle`
+        with ``worth_tol=WORTH_TOL``.  Whether the contact state is reachable
+        from rest (:func:`.switching_time_optimization.steer_to_contact`) and
+        whether the point beats method (a) is not part of it.
+    """
+    started = time.perf_counter()
+    params = validate_parameters("H", params)
+    speeds = np.asarray(speeds, dtype=float)
+    if speeds.size == 0 or np.any(np.diff(speeds) <= 0) or speeds[0] <= params["umax"]:
+        raise ValueError("speeds must increase from above params['umax']")
+    start = solve_free_start(params) if start is None else start
+    if not start.result.success:
+        raise ValueError(f"the start is not an extremal: {start.result.message}")
+    if isinstance(start, ContinuationPoint) and start.umax != params["umax"]:
+        raise ValueError("the start point is not at params['umax']")
+    points = [ContinuationPoint(float(params["umax"]), start.result, start.structure,
+                                start.check)]
+    reached: list[ContinuationPoint] = []
+    rejected: list[str] = []
+    step, stop_reason = first_step, ""
+    for speed in speeds:
+        while points[-1].umax < speed:
+            target = min(points[-1].umax + step, float(speed))
+            point, log = _continuation_step({**params, "umax": target}, points[-1].structure,
+                                            points[-1].result)
+            if point is not None:
+                points.append(point)
+                step = min(step * STEP_GROWTH, max_step)
+                continue
+            rejected.append(f"{target / DEG:.6g} deg/s: " + " | ".join(log))
+            step = 0.5 * (target - points[-1].umax)
+            if step < min_step:
+                stop_reason = (f"no extremal passing the check beyond "
+                               f"{points[-1].umax / DEG:.6g} deg/s (step "
+                               f"{2 * step / DEG:.3g} deg/s rejected): {rejected[-1]}")
+                break
+        if stop_reason:
+            break
+        reached.append(points[-1])
+    return FreeStartContinuation(points, reached, stop_reason, rejected,
+                                 time.perf_counter() - started)

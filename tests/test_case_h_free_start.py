@@ -12,15 +12,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
 
 from canonical_systems.parameters import resolve_parameters
 from canonical_systems.qa_free_start import WORTH_TOL, contact_state
 from canonical_systems.qa_joint import (QAStructure, arc_command, canonical_rhs_numpy,
-                                        hamiltonian_numpy, joint_torque, simulate_command,
-                                        solve_qa_case)
+                                        hamiltonian_numpy, simulate_command, solve_qa_case)
 from canonical_systems.qa_joint_kernels import (CONTACT_UPPER, FREE_START, N_HEAD,
                                                 qa_boundary, qa_rhs)
+
+from qa_resimulation import resimulate_after_contact
 
 
 @pytest.fixture(scope="module")
@@ -113,27 +113,9 @@ def test_braking_after_the_contact_with_lam1_zero_and_lam3_negative(solution, pa
 
 def test_the_extremal_command_resimulated_independently(solution, params):
     """DOP853 with the exact saturation from the contact state reproduces ``qdot(tf)``."""
-    M, B, KP, KD, tau_max, sigma = (params[k] for k in ("M", "B", "KP", "KD", "tau_max",
-                                                         "sigma"))
-    structure, result = solution.structure, solution.result
-
-    def model(t, x, k):
-        u = float(arc_command(np.concatenate([x, np.zeros(5)])[:, None], structure.signs[k],
-                              structure.sats[k], params)[0])
-        tau = np.clip(KD * (u - x[2]) + KP * (x[0] - x[1]), -tau_max, tau_max)
-        tau_j = float(joint_torque(x[1] - x[3], sigma))
-        return [u, x[2], (tau - tau_j) / B, x[4], tau_j / M]
-
-    x = result.node_values[0, :5].copy()
-    peak = -np.inf
-    for k in range(1, structure.n_arcs):
-        run = solve_ivp(model, result.times[k:k + 2], x, args=(k,), method="DOP853",
-                        rtol=1e-12, atol=1e-13, max_step=1e-4, dense_output=True)
-        x = run.y[:, -1]
-        tt = np.linspace(*result.times[k:k + 2], 50)
-        peak = max(peak, float(np.max(np.abs(run.sol(tt)[1] - run.sol(tt)[3]))))
+    x, peak = resimulate_after_contact(params, solution.structure, solution.result)
     assert x[4] == pytest.approx(solution.objective, abs=1e-8)
-    assert peak - sigma < 1e-8
+    assert peak - params["sigma"] < 1e-8
 
 
 def test_the_remaining_gap_is_where_sigma_u_dips_below_zero_after_the_saturation(solution,
