@@ -45,8 +45,8 @@ import shooting as sh
 from .parameters import validate_parameters
 from .qa_joint_kernels import (BOUNDARY_CONTROL, CONTACT_LOWER, CONTACT_UPPER, DEFLECTION_ARC,
                                ENTRY_LOWER, ENTRY_UPPER, FREE_START, N_HEAD, SATURATION,
-                               STATIONARY, SWITCH, qa_boundary, qa_interior, qa_rhs,
-                               simulate_from)
+                               STATIONARY, SWITCH, arc_controls, qa_boundary, qa_interior,
+                               qa_rhs, simulate_from)
 
 DEG = np.pi / 180.0
 #: Commanded motor speeds of the sweeps (Figs. 7, 8) [rad/s]: 65..200 deg/s.
@@ -276,6 +276,15 @@ class QAStructure:
         return tuple(sizes.get(kind, 11) for kind in self.kinds)
 
 
+def _constants(params: Mapping[str, Any], signs, sats, kinds,
+               eps: float) -> npt.NDArray[np.float64]:
+    """The kernels' constant table (layout in :mod:`.qa_joint_kernels`)."""
+    head = [params["M"], params["B"], params["KP"], params["KD"], params["umax"],
+            params["tau_max"], params["sigma"], len(signs), eps]
+    assert len(head) == N_HEAD
+    return np.concatenate([head, signs, sats, kinds]).astype(np.float64)
+
+
 def pack_constants(params: Mapping[str, Any], structure: QAStructure,
                    eps: float = 0.0) -> npt.NDArray[np.float64]:
     """Constants ``c`` of the canonical kernels (layout in :mod:`.qa_joint_kernels`).
@@ -283,11 +292,13 @@ def pack_constants(params: Mapping[str, Any], structure: QAStructure,
     ``eps`` [rad/s] is the weight of the regularisation of method (b-eps)
     (0: method (b)).
     """
-    head = [params["M"], params["B"], params["KP"], params["KD"], params["umax"],
-            params["tau_max"], params["sigma"], structure.n_arcs, eps]
-    assert len(head) == N_HEAD
-    return np.concatenate([head, structure.signs, structure.sats,
-                           structure.kinds]).astype(np.float64)
+    return _constants(params, structure.signs, structure.sats, structure.kinds, eps)
+
+
+def _arc_constants(params: Mapping[str, Any], sign: int, sat: int, eps: float = 0.0
+                   ) -> npt.NDArray[np.float64]:
+    """Constants of a table with the one arc ``(sign, sat)`` (any arc kind, arc 0)."""
+    return _constants(params, [sign], [sat], [], eps)
 
 
 def canonical_rhs_numpy(y: npt.NDArray[np.float64], sign: int, sat: int,
@@ -295,8 +306,8 @@ def canonical_rhs_numpy(y: npt.NDArray[np.float64], sign: int, sat: int,
                         eps: float = 0.0) -> npt.NDArray[np.float64]:
     """The canonical right-hand side in numpy (guesses and tests), shape (10,)."""
     out = np.empty(10)
-    c = pack_constants({**params, "sigma": params["sigma"] if sigma is None else sigma},
-                       QAStructure((sign,), (sat,), ()), eps)
+    c = _arc_constants({**params, "sigma": params["sigma"] if sigma is None else sigma},
+                       sign, sat, eps)
     qa_rhs(0, 0.0, np.ascontiguousarray(y, dtype=np.float64), np.zeros(0), c, out)
     return out
 
@@ -321,26 +332,20 @@ def arc_command(y: npt.NDArray[np.float64], sign: int, sat: int,
                 params: Mapping[str, Any], eps: float = 0.0) -> npt.NDArray[np.float64]:
     """The command ``u`` [rad/s] of an arc along states ``y``, shape (10, m) -> (m,).
 
-    0 on the free first stretch (``sign = FREE_START``: a device, the command
-    there is the steering's), ``sign umax`` on a bang arc, ``u_b(x) = thetadot + (sat tau_max - KP (theta_d -
+    The kernels' :func:`.qa_joint_kernels.arc_control` at each column: ``sign
+    umax`` on a bang arc, ``u_b(x) = thetadot + (sat tau_max - KP (theta_d -
     theta)) / KD`` on a boundary-control arc (``sign = 0``), the stationary
     point of ``H_eps`` on a stationary arc (``sign = STATIONARY``):
     ``lam1 umax^2/eps`` (saturated), ``(lam1 + (KD/B) lam3) umax^2/eps``; on a
-    deflection boundary arc (``sign = DEFLECTION_ARC``) the command of ``S'' = 0``.
+    deflection boundary arc (``sign = DEFLECTION_ARC``) the command of
+    ``S'' = 0``; 0 on the free first stretch (``sign = FREE_START``: a device,
+    the command there is the steering's).
     """
     y = np.asarray(y, dtype=float)
-    if sign == FREE_START:
-        return np.zeros(y.shape[1:])
-    if sign == DEFLECTION_ARC:
-        tau_j = joint_torque(y[1] - y[3], params["sigma"])
-        return y[2] + (tau_j * (1.0 + params["B"] / params["M"])
-                       - params["KP"] * (y[0] - y[1])) / params["KD"]
-    if sign == STATIONARY:
-        slope = y[5] if sat else y[5] + params["KD"] / params["B"] * y[7]
-        return slope * params["umax"] ** 2 / eps
-    if sign != BOUNDARY_CONTROL:
-        return np.full(y.shape[1:], sign * params["umax"])
-    return y[2] + (sat * params["tau_max"] - params["KP"] * (y[0] - y[1])) / params["KD"]
+    rows = np.ascontiguousarray(y.reshape(10, -1).T)
+    out = np.empty(rows.shape[0])
+    arc_controls(rows, float(sign), float(sat), _arc_constants(params, sign, sat, eps), out)
+    return out.reshape(y.shape[1:])
 
 
 def structure_from_simulation(params: Mapping[str, Any], times: npt.ArrayLike,

@@ -17,7 +17,8 @@ Two groups of kernels, and two helpers they share:
 * :func:`qa_rhs`, :func:`qa_boundary`, :func:`qa_interior` -- the canonical
   system ``y = [x, lam]`` (10,) of the indirect method (b) with the generic
   signatures of :mod:`shooting.signatures`.
-* :func:`boundary_command`, :func:`hamiltonian` -- ``u_b(x)`` and ``H`` on an arc.
+* :func:`boundary_command`, :func:`arc_control` (:func:`arc_controls` along
+  a trajectory), :func:`hamiltonian` -- ``u_b(x)``, the command and ``H`` on an arc.
 
 Constants ``c`` of the canonical kernels (built by
 :func:`canonical_systems.qa_joint.pack_constants`)::
@@ -257,6 +258,14 @@ def arc_control(y, sign, sat, c):
     if sign == 4.0:
         return 0.0
     return sign * umax
+
+
+@njit(cache=True)
+def arc_controls(ys, sign, sat, c, out):
+    """:func:`arc_control` at each row of ``ys`` (m, 10) into ``out`` (m,) [rad/s]."""
+    for j in range(ys.shape[0]):
+        out[j] = arc_control(ys[j], sign, sat, c)
+    return 0
 
 
 @rhs_kernel
