@@ -43,8 +43,7 @@ from .qa_joint import (ADJOINT_NAMES, BOUNDARY_CONTROL, DEG, STATE_NAMES,
                        MaximumPrincipleCheck, QAStructure, adjoint_guess,
                        check_maximum_principle, pack_constants, repair_structure,
                        shooting_method, simulate_command, structure_from_simulation)
-from .qa_joint_kernels import (CONTACT_LOWER, CONTACT_UPPER, FREE_START, qa_boundary,
-                               qa_interior, qa_rhs)
+from .qa_joint_kernels import CONTACT_UPPER, FREE_START, qa_boundary, qa_interior, qa_rhs
 from .switching_time_optimization import penalty
 
 #: Nelder-Mead starts: contact speed ``thetadot(t1)`` [rad/s], contact time
@@ -222,6 +221,16 @@ def _solve_from(params: Mapping[str, Any], structure: QAStructure, times: npt.Ar
     return result, check
 
 
+def _after_free_start(post: QAStructure, bounds: npt.NDArray[np.float64], contact: int
+                      ) -> tuple[QAStructure, npt.NDArray[np.float64]]:
+    """The structure ``post`` read off the motion after the contact, behind the free stretch.
+
+    ``contact`` is the kind of the first contact; the arc boundaries gain ``t = 0``.
+    """
+    return (QAStructure((FREE_START,) + post.signs, (0,) + post.sats, (contact,) + post.kinds),
+            np.concatenate([[0.0], bounds]))
+
+
 def first_problem(params: Mapping[str, Any], start: ContactStart
                   ) -> tuple[sh.MPBVP, QAStructure]:
     """The MPBVP of the structure read off the motion after the contact, with its guess.
@@ -232,14 +241,12 @@ def first_problem(params: Mapping[str, Any], start: ContactStart
     ``lam(t1+)`` is closest to ``mu1 (e2 - e4)`` (the jump from ``lam = 0``).
     """
     tf = float(params["tf"])
-    post, bounds = structure_from_simulation(params, [start.t1, start.switch, tf], [-1, 1],
-                                             x0=start.x1)
-    structure = QAStructure((FREE_START,) + post.signs, (0,) + post.sats,
-                            (CONTACT_UPPER,) + post.kinds)
-    times = np.concatenate([[0.0], bounds])
+    structure, times = _after_free_start(
+        *structure_from_simulation(params, [start.t1, start.switch, tf], [-1, 1], x0=start.x1),
+        CONTACT_UPPER)
     sim = simulate_command(params, [start.t1, start.switch, tf], [-1, 1], dt=1e-6,
                            adjust=False, x0=start.x1)
-    later = post.n_contacts
+    later = structure.n_contacts - 1
     jump = np.array([0.0, 1.0, 0.0, -1.0, 0.0])
 
     def lam_after_contact(mu: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
@@ -398,11 +405,10 @@ def _resimulated_structure(params: Mapping[str, Any], structure: QAStructure,
     signs = structure.signs[1:]
     levels = [sat if sign == BOUNDARY_CONTROL else 0
               for sign, sat in zip(signs, structure.sats[1:])]
-    post, bounds = structure_from_simulation(params, result.times[1:], signs, dt=RESIMULATION_DT,
-                                             levels=levels, x0=result.node_values[0, :5])
-    return (QAStructure((FREE_START,) + post.signs, (0,) + post.sats,
-                        (structure.kinds[0],) + post.kinds),
-            np.concatenate([[0.0], bounds]))
+    return _after_free_start(
+        *structure_from_simulation(params, result.times[1:], signs, dt=RESIMULATION_DT,
+                                   levels=levels, x0=result.node_values[0, :5]),
+        structure.kinds[0])
 
 
 def _structure_changes(params: Mapping[str, Any], structure: QAStructure,
