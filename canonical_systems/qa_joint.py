@@ -268,12 +268,21 @@ class QAStructure:
     @property
     def n_multipliers(self) -> int:
         """Unknown jump multipliers: ``mu`` per contact, ``(nu0, nu1)`` per entry."""
-        return self.n_contacts + 2 * sum(1 for kind in self.kinds
-                                         if kind in (ENTRY_UPPER, ENTRY_LOWER))
+        return multiplier_index(self.kinds, len(self.kinds))
 
     def interior_sizes(self) -> tuple[int, ...]:
         sizes = {CONTACT_UPPER: 12, CONTACT_LOWER: 12, ENTRY_UPPER: 13, ENTRY_LOWER: 13}
         return tuple(sizes.get(kind, 11) for kind in self.kinds)
+
+
+def multiplier_index(kinds: tuple[int, ...] | list[int], j: int) -> int:
+    """Index of the first jump multiplier of interior point ``j + 1`` (``kinds[j]``)
+    among the MPBVP's parameters: one ``mu`` per contact, ``(nu0, nu1)`` per
+    entry of a deflection boundary arc, in the order of the junctions (as
+    :func:`.qa_joint_kernels.qa_interior` counts them)."""
+    return sum(1 if kind in (CONTACT_UPPER, CONTACT_LOWER) else 2
+               for kind in kinds[:j] if kind in (CONTACT_UPPER, CONTACT_LOWER,
+                                                 ENTRY_UPPER, ENTRY_LOWER))
 
 
 def _constants(params: Mapping[str, Any], signs, sats, kinds,
@@ -696,11 +705,9 @@ def check_maximum_principle(params: Mapping[str, Any], structure: QAStructure,
     tt = np.linspace(0.0, tf, 4 * n_points)
     yy = result.sol(tt)
     violation = float(np.max(np.abs(yy[1] - yy[3])) - params["sigma"])
-    # the contact multipliers mu (the entries' (nu0, nu1) follow their entry)
-    widths = [1 if kind in (CONTACT_UPPER, CONTACT_LOWER) else 2 for kind in structure.kinds
-              if kind in (CONTACT_UPPER, CONTACT_LOWER, ENTRY_UPPER, ENTRY_LOWER)]
-    starts = np.cumsum([0] + widths[:-1])
-    mus = [result.parameters[i] for i, w in zip(starts, widths) if w == 1]
+    # the contact multipliers mu (the entries' (nu0, nu1) are not sign-constrained here)
+    mus = [result.parameters[multiplier_index(structure.kinds, j)]
+           for j, kind in enumerate(structure.kinds) if kind in (CONTACT_UPPER, CONTACT_LOWER)]
     mu_min = float(np.min(mus)) if mus else 0.0
     eta_min = min(etas) if etas else 0.0
     problems = []

@@ -43,8 +43,8 @@ import shooting as sh
 
 from .parameters import validate_parameters
 from .qa_joint import (ADJOINT_NAMES, STATE_NAMES, MaximumPrincipleCheck, QAStructure,
-                       arc_command, canonical_problem, check_maximum_principle, pack_constants,
-                       repair_structure, shooting_method)
+                       arc_command, canonical_problem, check_maximum_principle,
+                       multiplier_index, pack_constants, repair_structure, shooting_method)
 from .qa_joint_kernels import (BOUNDARY_CONTROL, CONTACT_LOWER, CONTACT_UPPER, CONTINUOUS,
                                DEFLECTION_ARC, ENTRY_LOWER, ENTRY_UPPER, MIDPOINT, SATURATION,
                                STATIONARY, SWITCH, qa_boundary, qa_interior, qa_rhs)
@@ -252,10 +252,6 @@ def insert_contacts(params: Mapping[str, Any], structure: QAStructure,
     signs, sats, kinds = list(structure.signs), list(structure.sats), list(structure.kinds)
     bounds, mu = list(times), list(result.parameters)
 
-    def rank(j):   # first multiplier of junction j
-        return sum(1 if kind in (CONTACT_UPPER, CONTACT_LOWER) else 2
-                   for kind in kinds[:j] if kind in _FIXED)
-
     contacts = [j for j, kind in enumerate(kinds) if kind in (CONTACT_UPPER, CONTACT_LOWER)]
     near = {}
     for i in peaks:
@@ -272,13 +268,13 @@ def insert_contacts(params: Mapping[str, Any], structure: QAStructure,
         signs.insert(j + 1, DEFLECTION_ARC)
         sats.insert(j + 1, 0)
         bounds[j + 1:j + 2] = [start, end]
-        r = rank(j)
+        r = multiplier_index(kinds, j)
         mu.insert(r + 1, 0.0)
         notes.append(f"contact at {span[0]:.5f} s -> boundary arc [{start:.5f}, {end:.5f}] s")
     for tc in sorted(near.get(None, []), reverse=True):
         side = int(np.sign(np.interp(tc, t, phi)))
         k = int(np.searchsorted(bounds, tc, side="right") - 1)
-        r = rank(k)
+        r = multiplier_index(kinds, k)
         signs.insert(k + 1, signs[k])
         sats.insert(k + 1, sats[k])
         kinds.insert(k, side)
